@@ -12,18 +12,23 @@ LIMIT, HOLD, OUTPUT, OUT16 decimation, readback slots) on the same flat
 arrays, EXC read from an array, outputs summed into DAC channels. Before
 timing, both run the same model from rest on the same ADC values and their
 DAC outputs are compared (``outputs_agree``, largest difference relative to
-the largest output). Every figure is the best of ``--repeat`` interleaved
-trials, since other processes share the CPU. The whole runner step (kernel
-plus the Python between blocks) is shown beside the kernel.
+the largest output). Each kernel is timed called two ways: block after block
+from a compiled loop (numba's from a numba loop, C's from its ``kernel``
+command), which is the arithmetic alone; and from Python once per block (numba
+through :class:`rts.kernel.KernelArgs` as the runner calls it, C through
+ctypes from the library built of the same file), which adds what a call from
+the runner's Python costs. Every figure is the best of ``--repeat``
+interleaved trials, since other processes share the CPU. The whole runner step
+(kernel plus the Python between blocks) is shown beside the kernel; the GEMINI
+models' kernel figures are the from-Python ones.
 
 Per block: GEMINI platform 1 at 2048 Hz x 2 and 16384 Hz x 16 (both 1024
 blocks a second), recording its DAQ list through the daemon's recorder
 process: CPU microseconds of each part of ``Runner.step`` (ADC ingest,
 excitations, IPC, settings and kernel, overflows, DAC write, sinks,
 diagnostics), the kernel alone, and the whole step as a fraction of a CPU.
-The kernel figures are for the runner's one-argument call
-(:class:`rts.kernel.KernelArgs`); ``19-arg`` is the same kernel called with
-its nineteen arrays, for the cost of numba's dispatch.
+``19-arg`` is the numba kernel called from Python with its nineteen
+arrays, for the cost of numba's dispatch.
 
 Paced: the GEMINI-shaped model on loopback cards, clocked by the runner's
 own timer (virtual IOP) at 4096 Hz and 16384 Hz for ``--seconds`` each,
@@ -37,6 +42,7 @@ measured in the same run: overrun rate and block-start lateness p50/p99/max.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import subprocess
 import tempfile
@@ -45,6 +51,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
+import numba as nb
 import numpy as np
 
 from drivers.base import CardSpec
@@ -65,10 +72,33 @@ NSEC = 4
 
 
 def build_c(tmp: Path) -> Path:
+    """Build runner_ref.c twice: the program, and the library beside it (``.so``)."""
     exe = tmp / "runner_ref"
-    subprocess.run(["cc", "-O2", "-o", str(exe), str(HERE / "c" / "runner_ref.c"), "-lm"],
+    src = str(HERE / "c" / "runner_ref.c")
+    subprocess.run(["cc", "-O2", "-o", str(exe), src, "-lm"], check=True)
+    subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-o", str(exe.with_suffix(".so")), src, "-lm"],
                    check=True)
     return exe
+
+
+def c_from_python_us(exe, nmod, nsec, cycles, block) -> float:
+    """Microseconds per cycle of runner_ref.c's block called from Python through ctypes."""
+    lib = ctypes.CDLL(str(exe.with_suffix(".so")))
+    lib.runner_ref_setup(nmod, nsec, block)
+    run = lib.runner_ref_block
+    run.argtypes, run.restype = [], None
+    run()
+    calls = max(1, cycles // block)
+    t = time.perf_counter()
+    for _ in range(calls):
+        run()
+    return (time.perf_counter() - t) / (calls * block) * 1e6
+
+
+@nb.njit
+def _run_blocks(table, n, calls):
+    for k in range(calls):
+        K.run_packed(table, k * n, 0, n)
 
 
 def c_kernel(exe, nmod, nsec, cycles, block) -> float:
@@ -157,17 +187,24 @@ def engage(r, press=0x10 | 0x40 | 0x100 | 0x400):
     r.step()
 
 
-def kernel_us(r, cycles, packed=True) -> float:
+def kernel_us(r, cycles, call="loop") -> float:
     """Microseconds per cycle of the kernel alone, run in the runner's own blocks.
 
-    ``packed``: called as the runner calls it (:class:`rts.kernel.KernelArgs`,
-    one argument table); otherwise :func:`rts.kernel.run_cycles` with its
-    nineteen arguments, for the cost of the dispatch.
+    ``call``: ``"loop"``, block after block from a compiled loop, as
+    runner_ref.c's ``kernel`` calls its block; ``"python"``, from Python
+    per block as the runner calls it (:class:`rts.kernel.KernelArgs`, one
+    argument table); ``"unpacked"``, from Python with the nineteen arrays
+    of :func:`rts.kernel.run_cycles`, for the cost of numba's dispatch.
     """
     p = r.program
     n = r.n
     calls = max(1, cycles // n)
-    if packed:
+    if call == "loop":
+        _run_blocks(r.kernel_args.table, n, 1)
+        t = time.perf_counter()
+        _run_blocks(r.kernel_args.table, n, calls)
+        return (time.perf_counter() - t) / (calls * n) * 1e6
+    if call == "python":
         run, table = K.run_packed, r.kernel_args.table     # as Runner._run_segments calls it
         run(table, 0, 0, n)
         t = time.perf_counter()
@@ -205,17 +242,22 @@ def bench_kernels(exe, tmp, repeat, cycles):
             r = make_runner(synthetic_model(tmp, nmod, block))
             engage(r)
             cyc = max(64, cycles * 50 // nmod)
-            py, unpacked, c = [], [], []
+            loop, py, unpacked, c, c_py = [], [], [], [], []
             for _ in range(repeat):
-                py.append(kernel_us(r, cyc))
-                unpacked.append(kernel_us(r, cyc, packed=False))
+                loop.append(kernel_us(r, cyc))
+                py.append(kernel_us(r, cyc, "python"))
+                unpacked.append(kernel_us(r, cyc, "unpacked"))
                 c.append(c_kernel(exe, nmod, NSEC, cyc, block))
+                c_py.append(c_from_python_us(exe, nmod, NSEC, cyc, block))
             st = step_us(r, cyc)
             out[f"bank{nmod}_block{block}"] = {
-                "modules": nmod, "block": block, "kernel_us_per_cycle": min(py),
-                "c_us_per_cycle": min(c), "ratio_to_c": min(py) / min(c),
+                "modules": nmod, "block": block, "kernel_us_per_cycle": min(loop),
+                "c_us_per_cycle": min(c), "ratio_to_c": min(loop) / min(c),
+                "from_python_us_per_cycle": min(py),
+                "c_from_python_us_per_cycle": min(c_py),
+                "from_python_ratio_to_c": min(py) / min(c_py),
                 "unpacked_us_per_cycle": min(unpacked),
-                "unpacked_ratio_to_c": min(unpacked) / min(c),
+                "unpacked_ratio_to_c": min(unpacked) / min(c_py),
                 "outputs_agree": diff,
                 "step_us_per_cycle": st}
             r.close()
@@ -232,7 +274,7 @@ def bench_platform(repeat, cycles):
             model.block = block
             r = make_runner(model)
             engage(r)
-            k = min(kernel_us(r, cycles) for _ in range(repeat))
+            k = min(kernel_us(r, cycles, "python") for _ in range(repeat))
             st = step_us(r, cycles)
             out[f"{label}_block{block}"] = {
                 "block": block, "modules": len(r.program.filters),
@@ -424,11 +466,17 @@ def main(argv=None) -> int:
               f"whole step {v['step_cpu_us']:.1f} us CPU ({v['step_us']:.1f} wall): "
               f"{100 * v['cpu_fraction_at_rate']:.1f} % of a CPU at {v['blocks_per_s']:.0f} blocks/s")
     print("kernel, us per cycle (best of %d)" % args.repeat)
-    print(f"{'model':>18} {'numba':>10} {'C':>10} {'ratio':>7} {'19-arg':>8} {'step':>10} "
-          f"{'|numba-C|':>10}")
+    print("  compiled loop: both kernels called block after block from compiled code;")
+    print("  from Python: numba through KernelArgs, C through ctypes, once per block;")
+    print("  19-arg: numba with run_cycles' nineteen arrays, against C from Python")
+    print(f"{'':>18} {'-- compiled loop --':>28} {'------- from Python -------':>36}")
+    print(f"{'model':>18} {'numba':>10} {'C':>10} {'ratio':>7} {'numba':>10} {'C':>10} {'ratio':>7} "
+          f"{'19-arg':>7} {'step':>10} {'|numba-C|':>10}")
     for k, v in res["kernel"].items():
         print(f"{k:>18} {v['kernel_us_per_cycle']:10.3f} {v['c_us_per_cycle']:10.3f} "
-              f"{v['ratio_to_c']:7.2f} {v['unpacked_ratio_to_c']:8.2f} {v['step_us_per_cycle']:10.3f} "
+              f"{v['ratio_to_c']:7.2f} {v['from_python_us_per_cycle']:10.3f} "
+              f"{v['c_from_python_us_per_cycle']:10.3f} {v['from_python_ratio_to_c']:7.2f} "
+              f"{v['unpacked_ratio_to_c']:7.2f} {v['step_us_per_cycle']:10.3f} "
               f"{v['outputs_agree']:10.2g}")
     for k, v in res["platform"].items():
         print(f"{k:>18} {v['kernel_us_per_cycle']:10.3f} {'':>10} {'':>7} "

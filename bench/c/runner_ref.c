@@ -16,6 +16,11 @@
  *       of every cycle, one cycle a line, for the benchmark to compare with
  *       the numba kernel's.
  *
+ *   As a shared library (cc -O2 -shared -fPIC): runner_ref_setup(NMOD, NSEC,
+ *       BLOCK) builds that bank once, runner_ref_block() runs one block of it;
+ *       the benchmark calls the latter from Python per block through ctypes,
+ *       as the runner calls its kernel.
+ *
  *   runner_ref pace RATE BLOCK SECONDS
  *       A bare pacing loop: absolute deadlines every BLOCK/RATE s on
  *       CLOCK_MONOTONIC, sleep until 200 us before each, spin the rest, no
@@ -129,6 +134,28 @@ static int kernel(int nmod, int nsec, long cycles, int block)
     (void)sink;
     printf("%.3f\n", dt / (nblocks * (double)block) * 1e9);
     return 0;
+}
+
+static bank_t lib_bank;
+static double *lib_adc, *lib_exc, *lib_dac;
+static int lib_nblock;
+
+void runner_ref_setup(int nmod, int nsec, int block)
+{
+    if (lib_adc) {   /* the bank of the previous setup */
+        free(lib_bank.coef); free(lib_bank.hist); free(lib_bank.fmi); free(lib_bank.mi);
+        free(lib_bank.mf); free(lib_adc); free(lib_exc); free(lib_dac);
+    }
+    bank_init(&lib_bank, nmod, nsec);
+    lib_adc = adc_block(block);
+    lib_exc = calloc((size_t)nmod * block, sizeof(double));
+    lib_dac = malloc(sizeof(double) * NDAC * block);
+    lib_nblock = block;
+}
+
+void runner_ref_block(void)
+{
+    run_block(&lib_bank, lib_adc, lib_exc, lib_dac, lib_nblock);
 }
 
 static int check(int nmod, int nsec, int cycles)
