@@ -17,9 +17,10 @@ Per daemon, over the measured span: overruns (OVERRUN_CNT, count and
 fraction of blocks), CPU_METER (median and largest of the once-a-second
 readings) and CPU_METER_MAX, ADC_WAIT, STATE_WORD (ORed over the readings),
 the watchdog state, and the daemon's answer time as the card host saw it:
-from the publication of each ADC block to the arrival of the DAC block that
-answers it, p50/p99/max, against the deadline of one block period, and how
-many answers came later than that or never. Of the world: its own
+from the publication of each ADC block to the publication of the DAC block
+that answers it (by the daemon's Zenoh timestamp), p50/p99/max, and how many
+answers were not there when the world had to step on without them (late or
+never). Of the world: its own
 publication lateness p50/p99/max (behind its wall-clock deadline) and the DAC
 blocks it had to hold. Of every process: CPU used (its children included,
 the DAQ recorder among them), in percent of one core. The load average of the
@@ -30,11 +31,13 @@ The floors these figures are measured against, in the same run: the deadline
 itself (one block period); the CPU the machine gives right now, measured
 before each setting as the cores that one busy loop per CPU obtains in 2 s
 (``cores_available``; on a shared machine far less than ``os.cpu_count()``),
-against the cores the three processes used; and, for the link alone,
-``bench/transport.py``.
+against the cores the three processes used; and, before each setting, the
+same three processes with bare Zenoh and no work (``bench/zenoh_chain.py``,
+for ``--floor-seconds``): how many answers even they have in time, their
+answer time and their CPU. For the link alone, ``bench/transport.py``.
 
 Usage: ``python bench/realtime.py [--seconds 60] [--settings 2048x2,16384x16]
-[--open-loop] [--no-record] [--nice N] [--keep DIR] [--json]``.
+[--floor-seconds 10] [--open-loop] [--no-record] [--nice N] [--keep DIR] [--json]``.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+import zenoh_chain  # noqa: E402  (bench/, beside this file)
 from models import write_models as wm  # noqa: E402
 from models.closed_loop import MODES  # noqa: E402
 from rts.demo import close_loops, wait_daemons, wait_model_time  # noqa: E402
@@ -290,7 +294,7 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
     period = block / rate
     for d in daemons.values():
         answers = z[f"answer_s/{d['platform']}/dac0"][span]
-        late = ~np.isfinite(answers) | (answers > period)
+        late = ~z[f"applied/{d['platform']}/dac0"][span]
         d.update({"blocks": blocks, "overrun_fraction": d["overruns"] / max(blocks, 1),
                   "answer": _pct(answers), "answers_late": int(late.sum()),
                   "answers_late_fraction": float(late.mean()) if blocks else None})
@@ -346,6 +350,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="measured span per setting")
     ap.add_argument("--settings", default="2048x2,16384x16", help="RATExBLOCK, comma-separated")
+    ap.add_argument("--floor-seconds", type=float, default=10.0,
+                    help="span of the bare-Zenoh floor before each setting (0: none)")
     ap.add_argument("--open-loop", action="store_true", help="leave the loops open (DACKILL tripped)")
     ap.add_argument("--no-record", action="store_true", help="do not record the DAQ lists")
     ap.add_argument("--keep", metavar="DIR", help="keep logs, timing records and recordings here")
@@ -362,14 +368,20 @@ def main() -> int:
             work = base / f"{rate}x{block}"
             work.mkdir(parents=True, exist_ok=True)
             try:
+                floor = (zenoh_chain.run_chain(rate, block, args.floor_seconds)
+                         if args.floor_seconds > 0 else None)
                 r = run_setting(rate, block, args.seconds, work, not args.open_loop,
                                 not args.no_record, args.nice)
+                r["floor"] = floor
             except (RuntimeError, TimeoutError, OSError) as exc:   # the next setting still runs
                 r = {"rate": rate, "block": block, "error": str(exc)}
             results.append(r)
             if not args.json:
-                print(report(r) if "error" not in r else
-                      f"{rate} Hz x {block} samples: failed: {r['error']}", flush=True)
+                if "error" in r:
+                    print(f"{rate} Hz x {block} samples: failed: {r['error']}", flush=True)
+                else:
+                    print(report(r) + ("\n  floor: " + zenoh_chain.report(floor) if floor else ""),
+                          flush=True)
     finally:
         if not args.keep:
             shutil.rmtree(base, ignore_errors=True)

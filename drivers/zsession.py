@@ -4,8 +4,9 @@ All daemons and tools open their sessions through :func:`make_config`, so
 that the house rules hold everywhere: peer mode (or router mode for a
 machine that routes between hosts), multicast and gossip scouting off,
 endpoints only where the user asks for them (``tcp/127.0.0.1`` by default),
-a 1 s lease so that a hung peer is declared gone after one second, and
-optionally user/password authentication and an access-control list from a
+a 1 s lease so that a hung peer is declared gone after one second,
+timestamping on (every sample carries its sender's clock: the card host
+times the runners' answers by it), and optionally user/password authentication and an access-control list from a
 Zenoh configuration file.
 """
 
@@ -72,6 +73,7 @@ def make_config(
     cfg.insert_json5("scouting/gossip/enabled", "false")
     cfg.insert_json5("scouting/delay", "0")
     cfg.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    cfg.insert_json5("timestamping/enabled", "true")
     # Reconnect to a restarted peer within a fraction of a second, not after 1-4 s.
     cfg.insert_json5("connect/retry", '{"period_init_ms": 100, "period_max_ms": 500, '
                                       '"period_increase_factor": 1.5}')

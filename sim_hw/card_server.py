@@ -10,14 +10,19 @@ Two clocks:
 
 ``realtime``
     Blocks are paced by the wall clock (absolute deadlines, sleep then a
-    short spin). After publishing ADC block k the server waits for the DAC
-    blocks that answer it until it must step the world to make block k+1
-    on time (the next deadline less the 90th percentile of recent step
-    times, and never less than half a period after block k went out); a
-    DAC block that has not arrived by then is counted as missed and handed
-    to the world as ``None``: its card holds its last output sample, as an
-    empty DAC FIFO does, until the world's AI-chassis watchdog zeroes it.
-    The server never waits longer.
+    short spin). After publishing ADC block k the server sleeps until it
+    must step the world to make block k+1 on time (the next deadline less
+    the 90th percentile of recent step times, and never less than half a
+    period after block k went out), then takes the DAC blocks that came
+    meanwhile: they wait in a ring buffer of Zenoh's, so that no thread of
+    the server wakes for them (on a small machine each wake-up costs tens of
+    microseconds, and the code after it runs cold). A DAC block that has not
+    arrived by then is counted as missed and handed to the world as
+    ``None``: its card holds its last output sample, as an empty DAC FIFO
+    does, until the world's AI-chassis watchdog zeroes it. The server never
+    waits longer. Answer times are those of the answers' publication, from
+    the Zenoh timestamp their sender gives them (:func:`drivers.zsession.make_config`
+    turns timestamping on).
 ``lockstep``
     A virtual clock: ADC block k+1 is made only once every served DAC card
     has answered ADC block k. While it waits, the server re-sends block k
@@ -45,6 +50,8 @@ from drivers.zenoh_entities import realtime_publisher, request, undeclare_all
 
 #: Realtime: how many recent world steps estimate how long the next one takes.
 STEP_HISTORY = 256
+#: Realtime: DAC blocks a served platform's ring buffer holds (the oldest go first).
+DAC_RING = 64
 #: Seconds between the Unix and GPS epochs, and the GPS-UTC offset since 2017.
 _GPS_EPOCH_UNIX = 315_964_800
 _LEAP_SECONDS = 18
@@ -83,10 +90,14 @@ class ServerStats:
         Realtime only: the cycle stamp of each block published (as ``lateness_s``).
     answer_s : dict
         Realtime only: for each served DAC card, ``"<platform>/dac<n>"``, the
-        time from each ADC block's publication to the arrival of the DAC
-        block that answers it (NaN if none came), as ``lateness_s``. An
-        answer that came after the world had stepped on without it (a missed
-        block) is recorded too, when it arrives within a few blocks.
+        time from each ADC block's publication to the publication of the DAC
+        block that answers it (its sender's Zenoh timestamp; NaN if none
+        came, or it carried no timestamp), as ``lateness_s``. An answer that
+        came after the world had stepped on without it (a missed block) is
+        recorded too, when it comes within a few blocks.
+    applied : dict
+        Realtime only: per served DAC card, as ``answer_s``, whether the
+        answer to each block was there when the world stepped.
     """
 
     blocks: int = 0
@@ -100,6 +111,7 @@ class ServerStats:
     lateness_s: list[float] = field(default_factory=list)
     cycles: list[int] = field(default_factory=list)
     answer_s: dict[str, list[float]] = field(default_factory=dict)
+    applied: dict[str, list[bool]] = field(default_factory=dict)
 
     def lateness_percentiles(self) -> dict[str, float]:
         """p50, p99 and max publication lateness in microseconds (realtime)."""
@@ -125,12 +137,14 @@ class ServerStats:
         """Write the realtime per-block record to an ``.npz`` file.
 
         Arrays: ``cycle`` (int64), ``lateness_s``, and ``answer_s/<platform>/dac<n>``
-        for each served DAC card, one element per published block.
+        and ``applied/<platform>/dac<n>`` for each served DAC card, one
+        element per published block.
         """
         n = len(self.cycles)
         arrays = {"cycle": np.asarray(self.cycles, np.int64),
                   "lateness_s": np.asarray(self.lateness_s[:n])}
         arrays.update({f"answer_s/{card}": np.asarray(t[:n]) for card, t in self.answer_s.items()})
+        arrays.update({f"applied/{card}": np.asarray(a[:n], bool) for card, a in self.applied.items()})
         np.savez(path, **arrays)
 
 
@@ -189,7 +203,7 @@ class CardServer:
         # realtime: the block whose answers are awaited, the answers in, and "all in"
         self._rt_cycle: int | None = None
         self._rt_got: dict = {}
-        self._rt_all_in = threading.Event()
+        self._dac_rings: list = []      # realtime: (subscriber, handler) per served platform
         self._lock = threading.RLock()
         self._ls_active = False
         self._ls_waiting = False
@@ -198,7 +212,7 @@ class CardServer:
         self._answers_needed = self._needed()
         self._last_dac = {p: [np.zeros((self.block, s.channels), np.int32) for s in self.specs[p][1]]
                           for p in self.platforms}
-        self._published: dict[int, tuple[int, float]] = {}   # realtime: cycle -> (block, when)
+        self._published: dict[int, tuple[int, float]] = {}   # realtime: cycle -> (row, time.time())
         self._adc_pubs: dict[str, list] = {}
         self._entities: list = []
         self._declare()
@@ -215,9 +229,13 @@ class CardServer:
             self._entities += self._adc_pubs[p]
             self._entities.append(self.session.declare_queryable(
                 wire.card_key(self.ifo, p, "info"), self._info_handler(p)))
-            self._entities.append(self.session.declare_subscriber(
-                wire.card_key(self.ifo, p, "dac/*"),
-                self._dac_handler(p, dac_specs)))
+            key, handler = wire.card_key(self.ifo, p, "dac/*"), self._dac_handler(p, dac_specs)
+            if self.clock == "realtime":
+                sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(DAC_RING))
+                self._dac_rings.append((sub, handler))
+            else:
+                sub = self.session.declare_subscriber(key, handler)
+            self._entities.append(sub)
             self._entities.append(self.session.liveliness().declare_token(
                 wire.card_key(self.ifo, p, "alive")))
 
@@ -258,8 +276,9 @@ class CardServer:
             if self.clock == "lockstep":
                 self._ls_offer(platform, pos, blk.cycle, blk.data.astype(np.int32))
             else:
+                ts = sample.timestamp
                 self._rt_offer(platform, pos, blk.cycle, blk.data.astype(np.int32),
-                               time.perf_counter())
+                               float("nan") if ts is None else ts.get_time().timestamp())
 
         return handler
 
@@ -287,8 +306,8 @@ class CardServer:
         for pub, frame in frames:
             pub.put(frame)
 
-    def _rt_offer(self, platform, pos, cycle, counts, arrived) -> None:
-        """Realtime, on the callback thread: take one DAC answer; wake the clock when all are in.
+    def _rt_offer(self, platform, pos, cycle, counts, published) -> None:
+        """Realtime: take one DAC answer (``published``: its sender's time, Unix s).
 
         An answer to the block awaited is kept; one to another block (late,
         or of a wrong stamp) is counted and dropped. Either way its time is
@@ -299,7 +318,7 @@ class CardServer:
             if sent is not None:
                 times = self.stats.answer_s[f"{platform}/dac{self.specs[platform][1][pos].index}"]
                 if times[sent[0]] != times[sent[0]]:  # NaN: the first answer to that block
-                    times[sent[0]] = arrived - sent[1]
+                    times[sent[0]] = published - sent[1]
             if cycle != self._rt_cycle:
                 self.stats.dac_bad_stamp += 1
                 self.stats.last_error = (
@@ -307,8 +326,6 @@ class CardServer:
                     f"expected {self._rt_cycle}")
                 return
             self._rt_got[(platform, pos)] = counts
-            if not self._answers_needed - self._rt_got.keys():
-                self._rt_all_in.set()
 
     def _needed(self) -> set:
         return {(p, pos) for p in self.served for pos in range(len(self.specs[p][1]))}
@@ -418,8 +435,10 @@ class CardServer:
         # machine's load stop the host waiting for any answer for a third of a second.)
         recent = np.zeros(STEP_HISTORY)
         step_s = 0.0
-        for p, pos in sorted(needed):
-            self.stats.answer_s.setdefault(f"{p}/dac{self.specs[p][1][pos].index}", [])
+        cards = {(p, pos): f"{p}/dac{self.specs[p][1][pos].index}" for p, pos in needed}
+        for name in cards.values():
+            self.stats.answer_s.setdefault(name, [])
+            self.stats.applied.setdefault(name, [])
         t0 = time.perf_counter()
         k = 0
         while not stop.is_set() and (blocks is None or k < blocks):
@@ -440,19 +459,25 @@ class CardServer:
             for times in self.stats.answer_s.values():
                 times.append(float("nan"))
             with self._lock:
-                self._published[self.cycle] = (len(self.stats.cycles) - 1, time.perf_counter())
+                self._published[self.cycle] = (len(self.stats.cycles) - 1, time.time())
                 self._published.pop(self.cycle - 8 * self.block, None)
                 self._rt_cycle, self._rt_got = self.cycle, {}
-                self._rt_all_in.clear()
             self._publish(adc, self.cycle)
             self.stats.lateness_s.append(time.perf_counter() - deadline)
             self.stats.blocks += 1
             k += 1
             # The runner has until the next block must be stepped to answer.
             answer_by = t0 + (k + 1) * period - self.spin - step_s
-            self._rt_all_in.wait(max(0.0, answer_by - time.perf_counter()))
+            rest = answer_by - time.perf_counter()
+            if rest > 0:
+                time.sleep(rest)
+            for sub, handler in self._dac_rings:
+                while (sample := sub.try_recv()) is not None:
+                    handler(sample)
             with self._lock:
                 got, self._rt_cycle = self._rt_got, None
+            for key, name in cards.items():
+                self.stats.applied[name].append(key in got)
             dac = self._dac_for_next_step(got, needed - got.keys())
             self.cycle += self.block
 

@@ -2,7 +2,8 @@
 
 No figure is asserted (speed is the bench's business): only that the three
 processes ran, were measured, and report what an open-loop GEMINI start
-must show (every DACKILL still tripped, STATE_WORD's DACKILL bit set).
+must show (every DACKILL still tripped, STATE_WORD's DACKILL bit set), and
+that the bare-Zenoh floor of the same shape ran before them.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ DACKILL_BIT = 0x80
 def test_realtime_bench_measures_three_daemons(tmp_path):
     out = subprocess.run(
         [sys.executable, str(REPO / "bench" / "realtime.py"), "--seconds", "3", "--settings",
-         "2048x2", "--open-loop", "--no-record", "--keep", str(tmp_path), "--json"],
+         "2048x2", "--floor-seconds", "1", "--open-loop", "--no-record", "--keep", str(tmp_path),
+         "--json"],
         cwd=REPO, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout)
@@ -37,3 +39,7 @@ def test_realtime_bench_measures_three_daemons(tmp_path):
         assert 0 <= d["overruns"] and d["cpu_meter_max_us"] > 0
     assert r["world"]["blocks_whole_run"] >= r["blocks"]
     assert (tmp_path / "2048x2" / "timing.npz").is_file()
+    floor = r["floor"]      # the bare-Zenoh chain of the same shape, measured first
+    assert (floor["rate"], floor["block"]) == (2048, 2) and floor["blocks"] == 1024
+    assert 0 <= floor["answered_in_time_fraction"] <= 1
+    assert set(floor["cpu_percent"]) == {"pacer", "P1", "P2"}
