@@ -36,7 +36,12 @@ def test_bench_prints_one_json_object():
     for v in res["kernel"].values():
         assert v["kernel_us_per_cycle"] > 0 and v["c_us_per_cycle"] > 0
         assert v["ratio_to_c"] == v["kernel_us_per_cycle"] / v["c_us_per_cycle"]
-        assert v["unpacked_ratio_to_c"] == v["unpacked_us_per_cycle"] / v["c_us_per_cycle"]
+        # called from Python once per block: numba through KernelArgs, C through ctypes
+        assert v["from_python_us_per_cycle"] > 0 and v["c_from_python_us_per_cycle"] > 0
+        assert v["from_python_ratio_to_c"] == (v["from_python_us_per_cycle"]
+                                               / v["c_from_python_us_per_cycle"])
+        assert v["unpacked_ratio_to_c"] == (v["unpacked_us_per_cycle"]
+                                            / v["c_from_python_us_per_cycle"])
         assert v["outputs_agree"] <= 1e-12
     assert {"platform_block1", "platform_block8", "platform_block64"} <= set(res["platform"])
     for key in ("paced_4096Hz_block4", "paced_16384Hz_block16"):
