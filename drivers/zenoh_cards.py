@@ -10,7 +10,10 @@ in-sequence set of blocks per ``read_adc``; and publishes DAC blocks.
 The blocks are checked and gathered into sets on the Zenoh callback thread,
 and only a complete set is handed to the runner's thread: one wake-up of the
 runner per set, however many cards (a wake-up of a waiting thread, with the
-GIL handed over, costs tens of microseconds here).
+GIL handed over, costs tens of microseconds here). A runner may instead take
+each set on that callback thread itself (:meth:`ZenohCards.deliver_to`), as
+the daemon does: then no other thread wakes at all between the ADC set's
+arrival and the DAC block's publication.
 
 Sequencing follows the IOP: after the first set, each ADC set must carry the
 cycle that follows the previous one. A block with an earlier cycle (a
@@ -109,6 +112,8 @@ class ZenohCards:
         self._last_cycle: int | None = None
         self._pending: dict[int, wire.Block] = {}
         self._pending_cycle: int | None = None
+        self._on_set = None     # deliver_to's handlers, or None: sets are queued for read_adc
+        self._on_lost = None
 
     # ------------------------------------------------------------ lifecycle
 
@@ -181,12 +186,23 @@ class ZenohCards:
                 return
             with self._lock:
                 done = self._accept(blk)
-            if done is not None:
+            if done is None:
+                return
+            on_set = self._on_set
+            if on_set is None:
                 self._sets.put(done)
+            else:
+                self._last_cycle = done[0].cycle
+                on_set(done)
 
         def on_alive(sample: zenoh.Sample) -> None:
             if sample.kind == zenoh.SampleKind.DELETE:
-                self._sets.put(_GONE)
+                on_lost = self._on_lost
+                if on_lost is None:
+                    self._sets.put(_GONE)
+                else:
+                    on_lost(f"card host {wire.card_key(self.ifo, self.host, 'alive')} is gone "
+                            "(liveliness token deleted)")
 
         self._entities.append(self.session.declare_subscriber(f"{where}/*", on_adc))
         self._entities.append(self.session.liveliness().declare_subscriber(
@@ -216,6 +232,40 @@ class ZenohCards:
         self.close()
 
     # ------------------------------------------------------------ blocks
+
+    def deliver_to(self, on_set=None, on_lost=None) -> None:
+        """Hand each complete ADC set to ``on_set`` on Zenoh's callback thread.
+
+        Instead of queueing the sets for :meth:`read_adc`, the driver calls
+        ``on_set(blocks)`` (blocks as :meth:`read_adc` returns them) on the
+        thread that assembled the set, and :meth:`write_dac` may be called
+        from it; sets come one at a time, in sequence. ``on_lost(why)`` is
+        called there when the card host's liveliness token disappears. The
+        caller watches for the ADC timeout itself and then calls
+        :meth:`resync`. Without arguments, sets go to :meth:`read_adc` again.
+
+        Parameters
+        ----------
+        on_set : callable, optional
+            ``on_set(list of AdcBlock)``.
+        on_lost : callable, optional
+            ``on_lost(str)``, the reason.
+        """
+        self._on_lost = on_lost if on_set is not None else None
+        self._on_set = on_set
+
+    def resync(self, why: str) -> None:
+        """Declare the ADC lost: count a timeout, and let the next set start a new sequence.
+
+        :meth:`read_adc` does this itself when it times out; a caller of
+        :meth:`deliver_to` calls it when no set came within its timeout.
+        """
+        with self._lock:
+            self.stats.timeouts += 1
+            self.stats.last_error = why
+            self._expected = None
+            self._pending.clear()
+            self._pending_cycle = None
 
     def read_adc(self, timeout: float) -> list[AdcBlock]:
         """Wait for the next complete set of ADC blocks, one per ADC card.
@@ -247,12 +297,7 @@ class ZenohCards:
         return item
 
     def _lose_sync(self, why: str):
-        with self._lock:
-            self.stats.timeouts += 1
-            self.stats.last_error = why
-            self._expected = None
-            self._pending.clear()
-            self._pending_cycle = None
+        self.resync(why)
         raise AdcTimeout(why)
 
     def _accept(self, blk: wire.Block) -> list[AdcBlock] | None:

@@ -73,6 +73,8 @@ log = logging.getLogger("rts.daemon")
 CLOCKS = {"adc": "driver", "timer": "timer", "free": "free"}
 #: How far ahead of the GPS time at start the first block of a timer or free clock is, s.
 START_LEAD = 0.5
+#: How often the daemon looks for an ADC timeout when the cards hand it their sets, s.
+ADC_TICK = 0.01
 #: GIL switch interval while the daemon runs, s (Python's default is 5 ms).
 SWITCH_INTERVAL = 2e-4
 #: How long a starting daemon waits for its card host to answer, s (a card host
@@ -255,6 +257,7 @@ class Daemon:
         self.restore_refused: list[tuple[str, str]] = []
         self.recoveries = 0
         self.bad_blocks = 0
+        self._halted = False      # an overrun under the halt policy stopped the cycle
         self.recording: Path | None = None
         #: whether the recording drops blocks rather than stall the cycle
         self.daq_realtime = False
@@ -402,9 +405,12 @@ class Daemon:
         pacer = None
         if self.clock == "timer":
             pacer = Pacer(period, time.perf_counter() + (self._start_cycle / r.rate - gps_now()))
-        halted = False
+        self._halted = False
+        if pacer is None and hasattr(r.driver, "deliver_to"):
+            self._run_delivered()
+            return
         while not self._stop.is_set():
-            if halted:
+            if self._halted:
                 self._stop.wait(0.1)
                 continue
             if pacer is not None:
@@ -419,32 +425,80 @@ class Daemon:
                 self.bad_blocks += 1
                 log.warning("%s: block dropped: %s", self.model.name, exc)
                 continue
-            wait_s = time.perf_counter() - t_wait
-            try:
+            # on a timeout the runner waits once more itself and flags the ADC bit
+            self._block(blocks, time.perf_counter() - t_wait,
+                        None if pacer is None else pacer.deadline)
+
+    def _run_delivered(self) -> None:
+        """The ADC clock over Zenoh: each block runs on the thread that assembled its set.
+
+        Handing every set to this thread instead would wake it once per
+        block, and on a small machine a wake-up costs tens of microseconds
+        and leaves the code after it running cold. This thread only watches
+        for the ADC timeout (ticks of :data:`ADC_TICK`): no set for
+        ``ADC_TIMEOUT``, or the card host's liveliness token gone, and the
+        ADC is declared lost until the next set.
+        """
+        r = self.runner
+        last = [time.perf_counter()]      # when the last block ended (or the ADC was declared lost)
+        gone: list[str] = []
+
+        def on_set(blocks):
+            if self._stop.is_set() or self._halted:
+                return
+            self._block(blocks, time.perf_counter() - last[0])
+            last[0] = time.perf_counter()
+
+        r.driver.deliver_to(on_set, gone.append)
+        try:
+            while not self._stop.wait(ADC_TICK):
+                if self._halted or not (gone or time.perf_counter() - last[0] > ADC_TIMEOUT):
+                    continue
                 with self.source.lock:
-                    # on a timeout the runner waits once more itself and flags the ADC bit
-                    deadline = None if pacer is None else pacer.deadline
-                    ok = (r.step(deadline=deadline) if blocks is None
-                          else r.step(blocks, wait_s, deadline=deadline))
-                    self._after_block()
+                    if not gone and time.perf_counter() - last[0] <= ADC_TIMEOUT:
+                        continue      # a set came meanwhile
+                    why = gone.pop() if gone else (
+                        f"no complete ADC set from card host {self.card_host} within "
+                        f"{ADC_TIMEOUT * 1e3:.0f} ms")
+                    gone.clear()
+                    r.driver.resync(why)
+                    r.adc_lost()
                     self.source.block_done.notify_all()
-            except BadBlock as exc:
-                self.bad_blocks += 1
-                log.warning("%s: block dropped: %s", self.model.name, exc)
-                continue
-            except OverrunHalt as exc:
-                log.error("%s", exc)
-                self.state = "error"
-                halted = True
-                continue
-            if not ok and self.state == "active":
-                self.state = "error"
-                log.error("%s: no ADC block within 100 ms: ADC bit set, DAC held, channels "
-                          "still served", self.model.name)
-            elif ok and self.state == "error":
-                self.recoveries += 1
-                self.state = "active"
-                log.info("%s recovered: ADC blocks flow again", self.model.name)
+                    last[0] = time.perf_counter()
+                self._note_lost()
+        finally:
+            r.driver.deliver_to(None)
+
+    def _block(self, blocks, wait_s: float, deadline: float | None = None) -> None:
+        """Run one block under the channel lock (``blocks`` None: read them, or time out)."""
+        r = self.runner
+        try:
+            with self.source.lock:
+                ok = (r.step(deadline=deadline) if blocks is None
+                      else r.step(blocks, wait_s, deadline=deadline))
+                self._after_block()
+                self.source.block_done.notify_all()
+        except BadBlock as exc:
+            self.bad_blocks += 1
+            log.warning("%s: block dropped: %s", self.model.name, exc)
+            return
+        except OverrunHalt as exc:
+            log.error("%s", exc)
+            self.state = "error"
+            self._halted = True
+            return
+        if not ok:
+            self._note_lost()
+        elif self.state == "error":
+            self.recoveries += 1
+            self.state = "active"
+            log.info("%s recovered: ADC blocks flow again", self.model.name)
+
+    def _note_lost(self) -> None:
+        if self.state == "active":
+            self.state = "error"
+            log.error("%s: no ADC block within 100 ms: ADC bit set, DAC held, channels "
+                      "still served", self.model.name)
 
     def _after_block(self) -> None:
         """Between blocks: follow the test points somebody streams."""

@@ -462,6 +462,17 @@ class Runner:
             # a front end just started shows its (restored) settings at once
             self._take_snapshot()
 
+    def adc_lost(self) -> None:
+        """Declare the ADC lost without waiting, as a read that timed out does.
+
+        For a caller that is handed its ADC sets rather than reading them
+        (``drivers.zenoh_cards.ZenohCards.deliver_to``) and saw none within
+        the ADC timeout: the ADC bit of STATE_WORD, FE_STATUS and DIAG_WORD's
+        timeout bit are set, the DAC cards count a missed block, and the next
+        block clears it all.
+        """
+        self._adc_timeout()
+
     def _adc_timeout(self):
         self._adc_lost = True
         self.diag.dac_missed(stopped=True)      # no block for the DAC cards either

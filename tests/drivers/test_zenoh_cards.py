@@ -175,3 +175,72 @@ def test_realtime_timing_record_has_one_row_per_block(sessions, tmp_path):
     z = np.load(tmp_path / "t.npz")
     np.testing.assert_array_equal(z["cycle"], stats.cycles)
     np.testing.assert_array_equal(z["answer_s/P1/dac0"], answers)
+
+
+def test_delivered_sets_run_on_the_callback_thread_and_match_lockstep_in_process(sessions):
+    """deliver_to: each complete set is handed over on the thread that assembled it, the DAC
+    block is written from there, and lockstep gives what stepping the world in process gives;
+    without a handler, read_adc gets the sets again."""
+    import threading
+
+    srv, cli = sessions
+    world = LoopbackWorld()
+    n = 100
+    seen, threads, done = [], set(), threading.Event()
+
+    def on_set(adc):
+        threads.add(threading.get_ident())
+        seen.append(adc)
+        counts = answer(adc)
+        drv.write_dac([DacBlock(0, adc[0].cycle, adc[0].gps_ns, counts[0])])
+        if len(seen) == n:
+            drv.deliver_to(None)     # the next sets are queued for read_adc
+            done.set()
+
+    with CardServer(world, srv, "X1", block=BLOCK, clock="lockstep", platforms=["P1"],
+                    start_cycle=0) as server, ZenohCards(cli, "X1", "P1") as drv:
+        drv.configure()
+        drv.deliver_to(on_set)
+        drv.activate()
+        with server_thread(server):
+            assert done.wait(30), f"{len(seen)} of {n} sets delivered"
+            more = run_model(drv, 3)
+    want = expected_adc({}, answer, n + 3, BLOCK, platforms=("P1",))
+    assert_sets_equal(adc_arrays(seen + more), [w["P1"] for w in want])
+    assert threads and threading.get_ident() not in threads
+    assert server.stats.dac_bad_stamp == server.stats.dac_malformed == 0
+
+
+def test_resync_lets_the_next_set_start_a_new_sequence(sessions):
+    """After resync (the caller's ADC timeout) a set of any cycle is taken, and counted."""
+    import time
+
+    from drivers.base import CardSpec
+
+    srv, cli = sessions
+    got = []
+    with ZenohCards(cli, "X1", "P1") as drv:
+        drv.adc_specs, drv.dac_specs = [CardSpec("adc", 0, "PCIe-16AI64SSC", 4, 16, 2048)], []
+        drv.rate, drv.block = 2048, BLOCK
+        drv.deliver_to(got.append)
+        drv.activate()
+        pub = srv.declare_publisher(wire.card_key("X1", "P1", "adc/0"))
+
+        def send(cycle, until):
+            frame = wire.encode_block(wire.ADC, 0, 2048, cycle, 0, np.zeros((BLOCK, 4), np.int32))
+            deadline = time.monotonic() + 10
+            pub.put(frame)
+            while not until() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert until(), (cycle, drv.stats)
+
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        send(1000, lambda: len(got) == 1)
+        send(5000, lambda: drv.stats.out_of_sequence == 1)     # not the cycle that follows
+        drv.resync("no set within 100 ms")
+        send(5000, lambda: len(got) == 2)
+        pub.undeclare()
+    assert [s[0].cycle for s in got] == [1000, 5000]
+    assert (drv.stats.timeouts, drv.stats.resyncs) == (1, 1)
+    assert drv.stats.last_error == "no set within 100 ms"
