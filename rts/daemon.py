@@ -437,16 +437,23 @@ class Daemon:
         and leaves the code after it running cold. This thread only watches
         for the ADC timeout (ticks of :data:`ADC_TICK`): no set for
         ``ADC_TIMEOUT``, or the card host's liveliness token gone, and the
-        ADC is declared lost until the next set.
+        ADC is declared lost until the next set. An unexpected error in a
+        block stops the daemon and is raised here, as the reading loop of
+        :meth:`run` raises it.
         """
         r = self.runner
         last = [time.perf_counter()]      # when the last block ended (or the ADC was declared lost)
         gone: list[str] = []
+        failed: list[BaseException] = []
 
         def on_set(blocks):
             if self._stop.is_set() or self._halted:
                 return
-            self._block(blocks, time.perf_counter() - last[0])
+            try:
+                self._block(blocks, time.perf_counter() - last[0])
+            except Exception as exc:  # raised from run() below, as the reading loop would
+                failed.append(exc)
+                self._stop.set()
             last[0] = time.perf_counter()
 
         r.driver.deliver_to(on_set, gone.append)
@@ -468,6 +475,8 @@ class Daemon:
                 self._note_lost()
         finally:
             r.driver.deliver_to(None)
+        if failed:
+            raise failed[0]
 
     def _block(self, blocks, wait_s: float, deadline: float | None = None) -> None:
         """Run one block under the channel lock (``blocks`` None: read them, or time out)."""
