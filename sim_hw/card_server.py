@@ -296,11 +296,18 @@ class CardServer:
     # ------------------------------------------------------------ stepping
 
     def _publish(self, adc: dict, cycle: int) -> None:
+        self._send(self._frames(adc, cycle))
+
+    def _frames(self, adc: dict, cycle: int) -> list:
+        """The ADC blocks of every served card, encoded, with their publishers."""
         gps_ns = wire.cycle_to_gps_ns(cycle, self.rate)
-        frames = [(pub, wire.encode_block(wire.ADC, spec.index, self.rate, cycle, gps_ns,
-                                          np.asarray(counts, np.int32)))
-                  for p in self.served
-                  for spec, pub, counts in zip(self.specs[p][0], self._adc_pubs[p], adc[p])]
+        return [(pub, wire.encode_block(wire.ADC, spec.index, self.rate, cycle, gps_ns,
+                                        np.asarray(counts, np.int32)))
+                for p in self.served
+                for spec, pub, counts in zip(self.specs[p][0], self._adc_pubs[p], adc[p])]
+
+    @staticmethod
+    def _send(frames: list) -> None:
         # Put back to back: the first wakes Zenoh's transmit task, the others join its
         # batch (about 1 us each instead of a wake-up each).
         for pub, frame in frames:
@@ -443,26 +450,28 @@ class CardServer:
         k = 0
         while not stop.is_set() and (blocks is None or k < blocks):
             started = time.perf_counter()
-            adc = self.world.step(dac, self.block)
+            # encoded before the deadline: after it, only the puts
+            frames = self._frames(self.world.step(dac, self.block), self.cycle)
             recent[k % STEP_HISTORY] = time.perf_counter() - started
             if k % 32 == 0:
                 step_s = min(float(np.percentile(recent[:min(k + 1, STEP_HISTORY)], 90)),
                              period / 2)
             deadline = t0 + (k + 1) * period
+            # the block's row, before it goes out (after the deadline, only the puts)
+            self.stats.cycles.append(self.cycle)
+            for times in self.stats.answer_s.values():
+                times.append(float("nan"))
+            with self._lock:
+                self._rt_cycle, self._rt_got = self.cycle, {}
+                self._published.pop(self.cycle - 8 * self.block, None)
             rest = deadline - time.perf_counter() - self.spin
             if rest > 0:
                 time.sleep(rest)
             while time.perf_counter() < deadline:
                 pass
-            # the block's row exists before it goes out: an answer may come back at once
-            self.stats.cycles.append(self.cycle)
-            for times in self.stats.answer_s.values():
-                times.append(float("nan"))
-            with self._lock:
-                self._published[self.cycle] = (len(self.stats.cycles) - 1, time.time())
-                self._published.pop(self.cycle - 8 * self.block, None)
-                self._rt_cycle, self._rt_got = self.cycle, {}
-            self._publish(adc, self.cycle)
+            sent = time.time()
+            self._send(frames)
+            self._published[self.cycle] = (len(self.stats.cycles) - 1, sent)
             self.stats.lateness_s.append(time.perf_counter() - deadline)
             self.stats.blocks += 1
             k += 1
