@@ -47,7 +47,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -72,12 +71,6 @@ REQUEST_TIMEOUT = 30.0
 READING_TIMEOUT = 5.0                   # the once-a-second readings during the span
 SETTLE_S = 2.0                          # after the closing plan, before the span
 WD_OK = 1                               # DACKILL _STATE: 1 = OK (monitoring)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def model_files(rate: int, block: int, where: Path) -> Path:
@@ -214,7 +207,7 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
     where = model_files(rate, block, work)
     cores = cores_available()
     models = {pl: load(where / f"{stem}.yaml") for pl, stem in STEMS.items()}
-    ports = [_free_port() for _ in range(3)]
+    ports = [zenoh_chain.free_port() for _ in range(3)]
     eps = [f"tcp/127.0.0.1:{p}" for p in ports]
     timing = work / "timing.npz"
     procs = Processes(work, nice)

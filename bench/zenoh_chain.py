@@ -35,6 +35,7 @@ import zenoh
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from drivers import wire  # noqa: E402
+from drivers.zenoh_entities import realtime_publisher  # noqa: E402
 from drivers.zsession import make_config  # noqa: E402
 
 ADC_CH, DAC_CH = 32, 16          # one PCIe-16AI64SSC and one PCIe-16AO16 per platform
@@ -43,22 +44,18 @@ SPIN = 1e-4
 TAG = 8                          # bytes of block number at the head of every message
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A TCP port free on the loopback interface now."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _publisher(session, key):
-    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
-                                     priority=zenoh.Priority.REAL_TIME, express=False)
 
 
 def echo(platform: str, port: int, reply_bytes: int) -> int:
     """Child: answer every message on ``chain/<platform>/adc`` at once; ``stop`` ends it."""
     with zenoh.open(make_config(connect=[f"tcp/127.0.0.1:{port}"])) as s:
         sub = s.declare_subscriber(f"chain/{platform}/adc", zenoh.handlers.RingChannel(256))
-        pub = _publisher(s, f"chain/{platform}/dac")
+        pub = realtime_publisher(s, f"chain/{platform}/dac")
         print("ready", flush=True)
         tail = bytes(reply_bytes - TAG)
         c0 = time.process_time()
@@ -73,13 +70,13 @@ def echo(platform: str, port: int, reply_bytes: int) -> int:
 
 def run_chain(rate: int, block: int, seconds: float) -> dict:
     """Pace ``seconds`` of blocks against two echo processes; the figures as a dict."""
-    port = _free_port()
+    port = free_port()
     adc_bytes = wire.HEADER_SIZE + block * ADC_CH * 4
     dac_bytes = wire.HEADER_SIZE + block * DAC_CH * 4
     period = block / rate
     n = int(seconds / period)
     with zenoh.open(make_config(listen=[f"tcp/127.0.0.1:{port}"])) as s:
-        pubs = [_publisher(s, f"chain/{p}/adc") for p in PLATFORMS]
+        pubs = [realtime_publisher(s, f"chain/{p}/adc") for p in PLATFORMS]
         subs = [s.declare_subscriber(f"chain/{p}/dac", zenoh.handlers.RingChannel(256))
                 for p in PLATFORMS]
         procs = [subprocess.Popen([sys.executable, __file__, "--echo", p, "--port", str(port),

@@ -6,8 +6,8 @@ machine that routes between hosts), multicast and gossip scouting off,
 endpoints only where the user asks for them (``tcp/127.0.0.1`` by default),
 a 1 s lease so that a hung peer is declared gone after one second,
 timestamping on (every sample carries its sender's clock: the card host
-times the runners' answers by it), and optionally user/password authentication and an access-control list from a
-Zenoh configuration file.
+times the runners' answers by it), and optionally user/password
+authentication and an access-control list from a Zenoh configuration file.
 """
 
 from __future__ import annotations

@@ -416,7 +416,7 @@ class Runner:
             try:
                 adc_blocks = self.driver.read_adc(ADC_TIMEOUT)
             except AdcTimeout:
-                self._adc_timeout()
+                self.adc_lost()
                 return False
             wait_s = time.perf_counter() - t_wait
         t_start = time.perf_counter()
@@ -471,9 +471,6 @@ class Runner:
         timeout bit are set, the DAC cards count a missed block, and the next
         block clears it all.
         """
-        self._adc_timeout()
-
-    def _adc_timeout(self):
         self._adc_lost = True
         self.diag.dac_missed(stopped=True)      # no block for the DAC cards either
         self.diag.fe_status = D.FE_ADC_TIMEOUT

@@ -144,7 +144,8 @@ class ServerStats:
         arrays = {"cycle": np.asarray(self.cycles, np.int64),
                   "lateness_s": np.asarray(self.lateness_s[:n])}
         arrays.update({f"answer_s/{card}": np.asarray(t[:n]) for card, t in self.answer_s.items()})
-        arrays.update({f"applied/{card}": np.asarray(a[:n], bool) for card, a in self.applied.items()})
+        arrays.update({f"applied/{card}": np.asarray(a[:n], bool)
+                       for card, a in self.applied.items()})
         np.savez(path, **arrays)
 
 
@@ -200,7 +201,7 @@ class CardServer:
             start_cycle = (gps_now_ns() // 1_000_000_000) * self.rate
         self.cycle = int(start_cycle)
         self.stats = ServerStats()
-        # realtime: the block whose answers are awaited, the answers in, and "all in"
+        # realtime, the serving thread's alone: the block whose answers are awaited, those in
         self._rt_cycle: int | None = None
         self._rt_got: dict = {}
         self._dac_rings: list = []      # realtime: (subscriber, handler) per served platform
@@ -319,20 +320,20 @@ class CardServer:
         An answer to the block awaited is kept; one to another block (late,
         or of a wrong stamp) is counted and dropped. Either way its time is
         recorded against the block it answers, if that went out recently.
+        Called on the serving thread, as it drains the rings.
         """
-        with self._lock:
-            sent = self._published.get(cycle)
-            if sent is not None:
-                times = self.stats.answer_s[f"{platform}/dac{self.specs[platform][1][pos].index}"]
-                if times[sent[0]] != times[sent[0]]:  # NaN: the first answer to that block
-                    times[sent[0]] = published - sent[1]
-            if cycle != self._rt_cycle:
-                self.stats.dac_bad_stamp += 1
-                self.stats.last_error = (
-                    f"{wire.card_key(self.ifo, platform, 'dac')}/{pos}: cycle stamp {cycle}, "
-                    f"expected {self._rt_cycle}")
-                return
-            self._rt_got[(platform, pos)] = counts
+        sent = self._published.get(cycle)
+        if sent is not None:
+            times = self.stats.answer_s[f"{platform}/dac{self.specs[platform][1][pos].index}"]
+            if times[sent[0]] != times[sent[0]]:  # NaN: the first answer to that block
+                times[sent[0]] = published - sent[1]
+        if cycle != self._rt_cycle:
+            self.stats.dac_bad_stamp += 1
+            self.stats.last_error = (
+                f"{wire.card_key(self.ifo, platform, 'dac')}/{pos}: cycle stamp {cycle}, "
+                f"expected {self._rt_cycle}")
+            return
+        self._rt_got[(platform, pos)] = counts
 
     def _needed(self) -> set:
         return {(p, pos) for p in self.served for pos in range(len(self.specs[p][1]))}
@@ -461,9 +462,8 @@ class CardServer:
             self.stats.cycles.append(self.cycle)
             for times in self.stats.answer_s.values():
                 times.append(float("nan"))
-            with self._lock:
-                self._rt_cycle, self._rt_got = self.cycle, {}
-                self._published.pop(self.cycle - 8 * self.block, None)
+            self._rt_cycle, self._rt_got = self.cycle, {}
+            self._published.pop(self.cycle - 8 * self.block, None)
             rest = deadline - time.perf_counter() - self.spin
             if rest > 0:
                 time.sleep(rest)
@@ -483,8 +483,7 @@ class CardServer:
             for sub, handler in self._dac_rings:
                 while (sample := sub.try_recv()) is not None:
                     handler(sample)
-            with self._lock:
-                got, self._rt_cycle = self._rt_got, None
+            got, self._rt_cycle = self._rt_got, None
             for key, name in cards.items():
                 self.stats.applied[name].append(key in got)
             dac = self._dac_for_next_step(got, needed - got.keys())

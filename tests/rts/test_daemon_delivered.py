@@ -24,9 +24,9 @@ def card_host():
 
 
 def _daemon(port, tmp_path):
-    d = Daemon(DATA / "ch_cards.yaml",
-               make_config(connect=[f"tcp/127.0.0.1:{port}"], listen=[f"tcp/127.0.0.1:{free_port()}"]),
-               cards="zenoh", card_host="P1", settings_file=tmp_path / "x1crd.snap", autosave=0)
+    cfg = make_config(connect=[f"tcp/127.0.0.1:{port}"], listen=[f"tcp/127.0.0.1:{free_port()}"])
+    d = Daemon(DATA / "ch_cards.yaml", cfg, cards="zenoh", card_host="P1",
+               settings_file=tmp_path / "x1crd.snap", autosave=0)
     d.configure()
     d.activate()
     return d
