@@ -65,7 +65,14 @@ def _r(x: float) -> float:
 
 
 def _matrix(m) -> list[list[float]]:
-    return [[_r(v) for v in row] for row in np.atleast_2d(m)]
+    """Rows of ``_r`` elements; an element below 1e-12 of the matrix's largest is rounding, written as 0.
+
+    (An inverted geometry has such leftovers in place of zeros, and which ones a machine's
+    LAPACK leaves differs: the file would not regenerate the same elsewhere.)
+    """
+    m = np.atleast_2d(np.asarray(m, dtype=float))
+    tiny = 1e-12 * np.abs(m).max(initial=0.0)
+    return [[_r(v) if abs(v) >= tiny else 0.0 for v in row] for row in m]
 
 
 def _spi_sign(channel: dict, platform: str) -> float:

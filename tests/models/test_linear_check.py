@@ -18,9 +18,11 @@ F = np.logspace(-2, 2, 41)
 #: 10 mHz to 10 Hz: every term within 0.2 % (the world's missing 4 nV/rtHz
 #: AI-resistor noise is 3e-4 of the actuator term)
 TOL = 2e-3
-#: X1 - X2 near 10 mHz is 1e-8 of either platform's motion: the difference
-#: of two solved responses keeps about two fewer digits there
-TOL_DIFF_10MHZ = 2e-2
+#: relative accuracy of a solved response: a part of X1 - X2 that is a
+#: fraction r of X1's motion (1e-8 of it near 10 mHz) is a difference of two
+#: responses and keeps about 1e-11 / r (the deviations measured track it, and
+#: how many digits a machine's LAPACK keeps moves them by a factor of two)
+SOLVE_ACCURACY = 1e-11
 #: 10 to 100 Hz, the totals: the world's ground is the linear interpolation
 #: of its samples, sinc^2(f/fs) below the budget's continuous ground (0.8 % at 100 Hz)
 TOL_HIGH = 1e-2
@@ -39,6 +41,14 @@ def budget(loops):
     return Budget(BudgetInputs.from_world(rate=lp.rate, block=lp.block), f=F, as_run=True)
 
 
+def _digits_lost(loops, budget, quantity, linear):
+    """The tolerance a difference's row needs beyond TOL: its response solved as a small part of X1's."""
+    if quantity != "X1-X2":
+        return 0.0
+    x1 = compare(loops["et"], "X1", budget)[-1].linear
+    return SOLVE_ACCURACY * x1 / linear
+
+
 @pytest.mark.parametrize("quantity", list(QUANTITIES))
 def test_every_budget_term_is_the_exact_closed_loop(loops, budget, quantity):
     mode = QUANTITIES[quantity][0]
@@ -47,12 +57,12 @@ def test_every_budget_term_is_the_exact_closed_loop(loops, budget, quantity):
     band = F <= 10.0
     for r in rows[:-2]:
         sig = band & (r.budget >= SIGNIFICANT * total.budget)
-        tol = np.where((quantity == "X1-X2") & (F < 0.015), TOL_DIFF_10MHZ, TOL)
+        tol = TOL + _digits_lost(loops, budget, quantity, r.linear)
         bad = sig & (np.abs(r.ratio - 1) > tol)
         assert not bad.any(), (f"{quantity} {r.term}: linear/budget = {r.ratio[bad]} at {F[bad]} Hz")
     other = rows[-2]
     assert np.all(other.linear <= 1e-3 * total.linear), f"{quantity}: sources the budget has no term for"
-    tol = np.where(band, np.where((quantity == "X1-X2") & (F < 0.015), TOL_DIFF_10MHZ, TOL), TOL_HIGH)
+    tol = np.where(band, TOL, TOL_HIGH) + _digits_lost(loops, budget, quantity, total.linear)
     np.testing.assert_array_less(np.abs(total.ratio - 1), tol, err_msg=f"{quantity} total")
 
 
