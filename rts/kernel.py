@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from numba import types
-from numba.extending import intrinsic
 
+from filters import packing as P
 from filters.kernel import LAST_VALUE_SLOTS, NMF, module_step
 from filters.ramp import NSLOTS, RAMPING, VAL, load_slots, update_slots
 
@@ -231,11 +230,10 @@ def _dackill(ops, k, idx, par, ist, sig, rate):
 
 
 # ---------------------------------------------------------------------- one-argument dispatch
-# A numba call costs about 80 ns per array argument (type check and unboxing):
-# with run_cycles' 19 arguments ~1.5 us a call, as much as 50 filter modules'
-# cycle. KernelArgs packs the arrays' addresses and shapes once into one int64
-# table; run_packed rebuilds the arrays from it inside compiled code (no copy)
-# and runs the same run_cycles, so the results are bit-identical.
+# With run_cycles' 19 array arguments a numba call costs ~1.5 us, as much as 50
+# filter modules' cycle. KernelArgs packs the arrays once (filters.packing);
+# run_packed rebuilds them inside compiled code (no copy) and runs the same
+# run_cycles, so the results are bit-identical.
 
 _ARRAYS = (("ops", np.int64, 2), ("idx", np.int64, 1), ("par", np.float64, 1),
            ("ist", np.int64, 1), ("sig", np.float64, 1),
@@ -244,45 +242,9 @@ _ARRAYS = (("ops", np.int64, 2), ("idx", np.int64, 1), ("par", np.float64, 1),
            ("adc", np.float64, 2), ("exc", np.float64, 2), ("ipc_in", np.float64, 2),
            ("ipc_ok", np.uint8, 2), ("ipc_out", np.float64, 2), ("dac", np.float64, 2),
            ("tp_src", np.int64, 2), ("tp", np.float64, 2))
-#: table rows: address, rows, columns of each array, then ndelay and rate
-_T_NDELAY = 3 * len(_ARRAYS)
+#: table slots after the arrays': ndelay and rate
+_T_NDELAY = P.SLOTS * len(_ARRAYS)
 _T_RATE = _T_NDELAY + 1
-
-
-@intrinsic
-def _pointer(typingctx, addr, like):
-    """The address ``addr`` as a pointer to ``like``'s type (for ``numba.carray``)."""
-    ptr = types.CPointer(like)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(ptr))
-
-    return ptr(types.int64, like), codegen
-
-
-@nb.njit(cache=True, inline="always")
-def _f64_1d(t, k):
-    return nb.carray(_pointer(t[3 * k], 0.0), (t[3 * k + 1],))
-
-
-@nb.njit(cache=True, inline="always")
-def _f64_2d(t, k):
-    return nb.carray(_pointer(t[3 * k], 0.0), (t[3 * k + 1], t[3 * k + 2]))
-
-
-@nb.njit(cache=True, inline="always")
-def _i64_1d(t, k):
-    return nb.carray(_pointer(t[3 * k], np.int64(0)), (t[3 * k + 1],))
-
-
-@nb.njit(cache=True, inline="always")
-def _i64_2d(t, k):
-    return nb.carray(_pointer(t[3 * k], np.int64(0)), (t[3 * k + 1], t[3 * k + 2]))
-
-
-@nb.njit(cache=True, inline="always")
-def _u8_2d(t, k):
-    return nb.carray(_pointer(t[3 * k], np.uint8(0)), (t[3 * k + 1], t[3 * k + 2]))
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -296,12 +258,13 @@ def run_packed(table, cycle0, i0, i1):
     cycle0, i0, i1 : int
         As for :func:`run_cycles`.
     """
-    fst = (_f64_1d(table, 5), _f64_1d(table, 6), _i64_1d(table, 7), _i64_1d(table, 8),
-           _f64_1d(table, 9), _f64_1d(table, 10))
-    run_cycles(_i64_2d(table, 0), table[_T_NDELAY], _i64_1d(table, 1), _f64_1d(table, 2),
-               _i64_1d(table, 3), _f64_1d(table, 4), fst, cycle0, i0, i1, table[_T_RATE],
-               _f64_2d(table, 11), _f64_2d(table, 12), _f64_2d(table, 13), _u8_2d(table, 14),
-               _f64_2d(table, 15), _f64_2d(table, 16), _i64_2d(table, 17), _f64_2d(table, 18))
+    t = table
+    fst = (P.f64_1d(t, 5), P.f64_1d(t, 6), P.i64_1d(t, 7), P.i64_1d(t, 8), P.f64_1d(t, 9),
+           P.f64_1d(t, 10))
+    run_cycles(P.i64_2d(t, 0), t[_T_NDELAY], P.i64_1d(t, 1), P.f64_1d(t, 2), P.i64_1d(t, 3),
+               P.f64_1d(t, 4), fst, cycle0, i0, i1, t[_T_RATE], P.f64_2d(t, 11), P.f64_2d(t, 12),
+               P.f64_2d(t, 13), P.u8_2d(t, 14), P.f64_2d(t, 15), P.f64_2d(t, 16), P.i64_2d(t, 17),
+               P.f64_2d(t, 18))
 
 
 class KernelArgs:
@@ -329,20 +292,12 @@ class KernelArgs:
         coef, hist, fmi, mi, mf, g = fst
         if ipc_ok.dtype == np.bool_:
             ipc_ok = ipc_ok.view(np.uint8)
-        arrays = (ops, idx, par, ist, sig, coef, hist, fmi, mi, mf, g, adc, exc, ipc_in, ipc_ok,
-                  ipc_out, dac, tp_src, tp)
-        table = np.zeros(_T_RATE + 1, dtype=np.int64)
-        for k, ((name, dtype, ndim), a) in enumerate(zip(_ARRAYS, arrays)):
-            if a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
-                raise ValueError(f"kernel argument {name}: expected a C-contiguous {ndim}-D "
-                                 f"{np.dtype(dtype).name} array, got {a.ndim}-D {a.dtype} "
-                                 f"(C-contiguous: {a.flags.c_contiguous})")
-            shape = a.shape + (1,) * (2 - ndim)
-            table[3 * k:3 * k + 3] = (a.ctypes.data, shape[0], shape[1])
-        table[_T_NDELAY] = ndelay
-        table[_T_RATE] = rate
-        self.arrays = arrays
-        self.table = table
+        packed = P.PackedArrays(_ARRAYS, (ops, idx, par, ist, sig, coef, hist, fmi, mi, mf, g, adc,
+                                          exc, ipc_in, ipc_ok, ipc_out, dac, tp_src, tp), extra=2)
+        packed.table[_T_NDELAY] = ndelay
+        packed.table[_T_RATE] = rate
+        self.arrays = packed.arrays
+        self.table = packed.table
 
     def run(self, cycle0: int, i0: int, i1: int) -> None:
         """Run cycles ``i0`` to ``i1 - 1`` of the block starting at model cycle ``cycle0``."""

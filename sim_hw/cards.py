@@ -26,20 +26,62 @@ from numba import njit
 from drivers.base import CardSpec
 
 
+_INT32 = np.iinfo(np.int32)
+def int32_counts(counts) -> np.ndarray:
+    """DAC counts as int32 (as on the wire): a wider value is beyond any converter's range, and clipped alike."""
+    counts = np.asarray(counts)
+    if counts.dtype == np.int32:
+        return counts
+    return np.clip(counts, _INT32.min, _INT32.max).astype(np.int32)
+
+
+#: slots of a DAC card's state array: samples since its last block, watchdog tripped, trips
+IDLE, TRIPPED, TRIPS = 0, 1, 2
+
+
 @njit(cache=True)
-def _dac_volts(counts, low, high, volts_per_count, overflows, last):
-    """Clip counts to ``[low, high]`` (counting clipped samples per channel), keep the last row, return volts."""
-    n, ch = counts.shape
-    out = np.empty((n, ch))
+def dac_output(counts, present, low, high, volts_per_count, watchdog, overflows, last, state, volts):
+    """One DAC card's output volts over a block, written into ``volts`` (n, channels).
+
+    Parameters
+    ----------
+    counts : int32 array (n, channels)
+        The block; read only if ``present``.
+    present : bool
+        False: no block arrived, and the card holds its last output until
+        ``watchdog`` samples have passed without one, then outputs zero.
+    low, high : int
+        The converter's range: counts beyond it are clipped and counted per
+        channel in ``overflows``.
+    volts_per_count : float
+    watchdog : int
+    overflows, last : int64 arrays (channels,)
+        Clipped-sample counts, and the last output counts (both updated).
+    state : int64 array
+        ``[IDLE, TRIPPED, TRIPS]``, updated.
+    """
+    n, ch = volts.shape
+    if present:
+        for k in range(n):
+            for c in range(ch):
+                q = np.int64(counts[k, c])
+                if q < low or q > high:
+                    overflows[c] += 1
+                    q = min(max(q, low), high)
+                volts[k, c] = q * volts_per_count
+                last[c] = q
+        state[IDLE] = 0
+        state[TRIPPED] = 0
+        return
+    idle = state[IDLE]
     for k in range(n):
+        on = 1.0 if idle + k < watchdog else 0.0
         for c in range(ch):
-            q = counts[k, c]
-            if q < low or q > high:
-                overflows[c] += 1
-                q = min(max(q, low), high)
-            out[k, c] = q * volts_per_count
-            last[c] = q
-    return out
+            volts[k, c] = on * (last[c] * volts_per_count)
+    state[IDLE] = idle + n
+    if idle + n - 1 >= watchdog and not state[TRIPPED]:
+        state[TRIPPED] = 1
+        state[TRIPS] += 1
 
 
 class AdcCard:
@@ -101,11 +143,19 @@ class DacCard:
         self.watchdog_samples = int(watchdog_samples)
         self.overflows = np.zeros(spec.channels, dtype=np.int64)
         self.last = np.zeros(spec.channels, dtype=np.int64)
-        self.idle = 0
-        #: True while the watchdog holds the outputs at zero
-        self.tripped = False
-        #: how many times the watchdog has tripped
-        self.trips = 0
+        #: ``[IDLE, TRIPPED, TRIPS]`` (:func:`dac_output`); a world stepping its cards in
+        #: compiled code shares this array, ``overflows`` and ``last`` with them
+        self.state = np.zeros(3, dtype=np.int64)
+
+    @property
+    def tripped(self) -> bool:
+        """True while the watchdog holds the outputs at zero."""
+        return bool(self.state[TRIPPED])
+
+    @property
+    def trips(self) -> int:
+        """How many times the watchdog has tripped."""
+        return int(self.state[TRIPS])
 
     def output(self, counts, n: int) -> np.ndarray:
         """Output volts (n, channels) for one block of counts, or for ``None`` (no block arrived).
@@ -115,21 +165,19 @@ class DacCard:
         ValueError
             If the block's shape is not (n, channels).
         """
-        if counts is None:
-            held = np.arange(self.idle, self.idle + n) < self.watchdog_samples
-            self.idle += n
-            if not held[-1] and not self.tripped:
-                self.tripped = True
-                self.trips += 1
-            return held[:, None] * (self.last * self.volts_per_count)[None, :]
-        counts = np.asarray(counts)
-        if counts.shape != (n, self.spec.channels):
-            raise ValueError(f"DAC{self.spec.index}: expected a block of shape ({n}, {self.spec.channels}),"
-                             f" got {counts.shape}")
-        self.idle = 0
-        self.tripped = False
-        return _dac_volts(counts.astype(np.int64, copy=False), self.low, self.high, self.volts_per_count,
-                          self.overflows, self.last)
+        volts = np.empty((n, self.spec.channels))
+        present = counts is not None
+        if present:
+            counts = np.asarray(counts)
+            if counts.shape != (n, self.spec.channels):
+                raise ValueError(f"DAC{self.spec.index}: expected a block of shape ({n}, {self.spec.channels}),"
+                                 f" got {counts.shape}")
+            counts = int32_counts(counts)
+        else:
+            counts = np.zeros((0, 0), np.int32)
+        dac_output(counts, present, self.low, self.high, self.volts_per_count, self.watchdog_samples,
+                   self.overflows, self.last, self.state, volts)
+        return volts
 
     def reset_overflows(self):
         """Clear the overflow counters."""

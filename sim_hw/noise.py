@@ -119,12 +119,12 @@ def gauss_block(key, start, n):
     return out
 
 
-#: output samples per pass of :func:`_run`: bounds how far a level runs ahead of the one above it
+#: output samples per pass of :func:`advance_streams`: bounds how far a level runs ahead of the one above it
 _CHUNK = 64
 
 
 @njit(cache=True)
-def _run(out, k0, keys, h, ntaps, gp, wring, yring):
+def advance_streams(out, k0, keys, h, ntaps, gp, wring, yring):
     """Advance every stream by ``out.shape[0]`` samples from output index ``k0``.
 
     In passes of ``_CHUNK`` output samples, each level from the lowest up
@@ -256,7 +256,8 @@ class NoiseBank:
         self.names = tuple(names)
         self.rate = float(rate)
         self.seed = int(seed)
-        self.k = 0
+        #: ``[k]``: the output index of the next sample (an array, which a compiled caller advances)
+        self.counter = np.zeros(1, dtype=np.int64)
         n_lev = levels_for(rate, fmin, taps[0][1])
         self.levels = n_lev
         self.ntaps = np.array([next(t for r, t in taps if rate / DECIM**j <= r) for j in range(n_lev)],
@@ -326,9 +327,14 @@ class NoiseBank:
 
     def fill(self, out: np.ndarray) -> np.ndarray:
         """Write the next ``out.shape[0]`` samples of every stream into ``out`` (C-contiguous rows); return it."""
-        _run(out, self.k, self.keys, self.h, self.ntaps, self.gp, self.wring, self.yring)
-        self.k += out.shape[0]
+        advance_streams(out, self.k, self.keys, self.h, self.ntaps, self.gp, self.wring, self.yring)
+        self.counter[0] += out.shape[0]
         return out
+
+    @property
+    def k(self) -> int:
+        """Samples of every stream made so far."""
+        return int(self.counter[0])
 
 
 @njit(cache=True)

@@ -45,12 +45,14 @@ from scipy import signal
 
 from drivers.base import CardSpec
 from sim_hw import asd
-from sim_hw.cards import AdcCard, DacCard
+from filters.packing import PackedArrays
+from sim_hw.cards import AdcCard, DacCard, int32_counts
 from sim_hw.geometry import DOFS, platform_geometry
 from sim_hw.lti import Assembly, combine, discretize, split_outputs, split_system
 from sim_hw.noise import NoiseBank, stream_key
 from sim_hw.params import DEFAULT_WORLD, WorldParams, load_world
-from sim_hw.world_kernel import DERIVATIVE_STENCIL, LOOKAHEAD, ground_displacement, world_block
+from sim_hw.world_kernel import (DERIVATIVE_STENCIL, LOOKAHEAD, T_CORE, T_EXTRA, T_INPUTS, WORLD_ARRAYS,
+                                 ground_displacement, world_step)
 
 
 def _lowpass_sections(order, corner):
@@ -482,6 +484,7 @@ class World:
         for i, pl in enumerate(self.platforms):
             self._x[self._gnd_states[pl]] = d0[6 * i:6 * (i + 1)]
             self._x[self._q_states[pl]] = d0[6 * i:6 * (i + 1)]
+        self._pack()
 
     @staticmethod
     def _idx(sig):
@@ -599,7 +602,42 @@ class World:
         self._adc_overflows = np.zeros(self._adc_col0[-1], np.int64)
         for i, c in enumerate(cards):
             c.overflows = self._adc_overflows[self._adc_col0[i]:self._adc_col0[i + 1]]
-        self._n_dac = {pl: len(self._inputs[pl]["dac"]) for pl in self.platforms}
+        self._share_dac_state()
+
+    def _share_dac_state(self):
+        """The DAC cards' state in arrays of the world's, which the kernel updates; the DAC buffer's columns."""
+        cards = [(pl, pos, c) for pl in self.platforms for pos, c in enumerate(self._dac[pl])]
+        col0 = np.cumsum([0] + [c.spec.channels for _, _, c in cards])
+        self._dac_overflows = np.zeros(col0[-1], np.int64)
+        self._dac_last = np.zeros(col0[-1], np.int64)
+        self._dac_state = np.zeros((len(cards), 3), np.int64)
+        chan = []
+        for i, (pl, pos, c) in enumerate(cards):
+            c.overflows = self._dac_overflows[col0[i]:col0[i + 1]]
+            c.last = self._dac_last[col0[i]:col0[i + 1]]
+            c.state = self._dac_state[i]
+            if pos == 0:  # the platform's coils, in input order, on its first card
+                chan += range(col0[i], col0[i] + len(self._inputs[pl]["dac"]))
+        self._k["dac_chan"] = np.array(chan, np.int64)
+        self._dac_cards = np.array([[col0[i], c.spec.channels, c.low, c.high, c.watchdog_samples]
+                                    for i, (_, _, c) in enumerate(cards)], np.int64)
+        self._dac_vpc = np.array([c.volts_per_count for _, _, c in cards])
+        #: (platform, card position, first and last + 1 DAC buffer column) of every DAC card
+        self._dac_slots = [(pl, pos, int(col0[i]), int(col0[i + 1])) for i, (pl, pos, _) in enumerate(cards)]
+
+    def _pack(self):
+        """The world's arrays in one table for :func:`sim_hw.world_kernel.world_step`; again when one is replaced."""
+        k, bank = self._k, self._bank
+        arrays = (self._x, self._bank_last, bank.counter, bank.keys, bank.h, bank.ntaps, bank.gp, bank.wring,
+                  bank.yring, k["mg"], *self._tilt, k["gdot"], k["node_src"], k["node_cols"], k["dac"],
+                  k["dac_chan"], k["in_keys"], k["in_sigma"], k["in_cols"], k["foh"], k["adc_keys"], k["jit_keys"],
+                  self._out_rows, self._out_cols, k["cpv"], k["limit"], k["low"], k["high"], self._adc_overflows,
+                  self._dac_cards, self._dac_vpc, self._dac_state, self._dac_overflows, self._dac_last,
+                  np.array([self.rate, self._adc_white_sigma, self._jitter_gain], float), *self._sys[1:],
+                  *self._outs, self._adc_col0.astype(np.int64))
+        self._packed = PackedArrays(WORLD_ARRAYS, arrays, extra=T_EXTRA)
+        self._packed.table[T_CORE] = self._sys[0]
+        self._packed.table[T_INPUTS] = self.n_inputs
 
     def _make_outputs(self):
         """Output matrices for the ADC channels (whitened or not, as switched) and the truth."""
@@ -650,34 +688,25 @@ class World:
         n = int(n)
         if n <= 0:
             raise ValueError(f"step: expected n > 0 samples, got {n}")
-        for pl in self.platforms:  # refuse a malformed block before anything moves
+        buf = np.empty((n, self._dac_cards[-1, 0] + self._dac_cards[-1, 1]), np.int32)
+        present = np.zeros(len(self._dac_slots), np.uint8)
+        for i, (pl, pos, a, b) in enumerate(self._dac_slots):  # a malformed block is refused before anything moves
             blocks = (dac or {}).get(pl)
-            for card, block in zip(self._dac[pl], blocks or []):
-                if block is not None and np.shape(block) != (n, card.spec.channels):
-                    raise ValueError(f"{pl} DAC{card.spec.index}: expected a block of shape "
-                                     f"({n}, {card.spec.channels}), got {np.shape(block)}")
-        held = len(self._bank_last)
-        bank = np.empty((n + held, self._bank_last.shape[1]))  # noise at samples k - LOOKAHEAD .. k + n + LOOKAHEAD
-        bank[:held] = self._bank_last
-        self._bank.fill(bank[held:])
-        self._bank_last = bank[-held:].copy()
-        volts = np.empty((n, self._k["dac"].shape[0]))
-        col = 0
-        for pl in self.platforms:
-            blocks = (dac or {}).get(pl)
-            nd = self._n_dac[pl]
-            volts[:, col:col + nd] = self._dac[pl][0].output(None if blocks is None else blocks[0], n)[:, :nd]
-            col += nd
-        k = self._k
-        counts, y = world_block(
-            self._x, self.cycle, float(self.rate), bank, k["mg"], self._tilt, k["gdot"], k["node_src"],
-            k["node_cols"], volts, k["dac"], k["in_keys"], k["in_sigma"], k["in_cols"], k["foh"], k["adc_keys"],
-            self._adc_white_sigma, k["jit_keys"], self._jitter_gain, self._out_rows, self._out_cols,
-            k["cpv"], k["limit"], k["low"], k["high"], self._adc_overflows,
-            self._sys, self._outs, self.n_inputs, self._n_out)
+            block = blocks[pos] if blocks is not None and pos < len(blocks) else None
+            if block is None:
+                continue
+            if np.shape(block) != (n, b - a):
+                raise ValueError(f"{pl} DAC{self._dac[pl][pos].spec.index}: expected a block of shape "
+                                 f"({n}, {b - a}), got {np.shape(block)}")
+            buf[:, a:b] = int32_counts(block)
+            present[i] = 1
+        counts = np.empty(n * self._adc_col0[-1], np.int32)
+        y = np.empty((n, self._n_out))
+        world_step(self._packed.table, self.cycle, buf, present, counts, y)
         adc = {}
         for i, pl in enumerate(self.platforms):
-            adc[pl] = [np.ascontiguousarray(counts[:, self._adc_col0[i]:self._adc_col0[i + 1]])]
+            a, b = self._adc_col0[i], self._adc_col0[i + 1]
+            adc[pl] = [counts[n * a:n * b].reshape(n, b - a)]
         self._truth_y, self._truth = y, None
         self.cycle += n
         return adc
@@ -787,6 +816,7 @@ class World:
                            f"({[c.name for c in chans if c.white is not None]})")
         ch.engaged = bool(engaged)
         self._make_outputs()
+        self._pack()
 
     def adc_overflows(self, platform):
         """Per-channel overflow counts (int64 array per ADC card) since the last reset."""

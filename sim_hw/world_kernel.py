@@ -1,12 +1,15 @@
-"""The compiled per-block path of the world: inputs, state step, ADC noise and counts in one call.
+"""The compiled per-block path of the world: noise, DAC cards, state step and ADC counts in one call.
 
-:meth:`sim_hw.world.World.step` hands this kernel the coloured-noise samples
-of the block, the DAC volts and index tables built once with the world; the
-kernel fills the input matrix (ground velocity, held and linearly
-interpolated noises, white streams of the counter-based generator), runs the
-exact state-space recursion of :mod:`sim_hw.lti`, adds the ADC-input noise
-and converts to saturated counts with per-channel overflow counts. Nothing
-per sample runs in the interpreter, and a small block costs one call.
+:meth:`sim_hw.world.World.step` hands :func:`world_step` the DAC blocks of
+the step and one table of the world's arrays (:data:`WORLD_ARRAYS`, packed
+once by :class:`filters.packing.PackedArrays`). The kernel advances the
+coloured-noise bank, turns each DAC card's block into volts (clipping,
+holding, watchdog: :func:`sim_hw.cards.dac_output`), fills the input matrix
+(ground velocity, held and linearly interpolated noises, white streams of
+the counter-based generator), runs the exact state-space recursion of
+:mod:`sim_hw.lti`, adds the ADC-input noise and converts to saturated counts
+with per-channel overflow counts. Nothing per sample runs in the
+interpreter, and a step costs one call whatever the world holds.
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from filters import packing as P
+from sim_hw.cards import dac_output
 from sim_hw.lti import step_split
-from sim_hw.noise import white_into
+from sim_hw.noise import advance_streams, white_into
 
 
 #: rows the noise bank runs ahead of (and is kept behind) the world: the half-width of the derivative stencil
@@ -56,54 +61,112 @@ def ground_displacement(bank, mg, tilt_z, tilt_dst, tilt_k0, tilt_k1, rate):
     return out
 
 
+#: the arrays of a world's table, in table order (:class:`filters.packing.PackedArrays`)
+WORLD_ARRAYS = (
+    ("x", np.float64, 1), ("bank_last", np.float64, 2), ("counter", np.int64, 1),
+    ("bank_keys", np.uint64, 2), ("bank_h", np.float64, 3), ("bank_ntaps", np.int64, 1),
+    ("bank_gp", np.float64, 2), ("bank_wring", np.float64, 3), ("bank_yring", np.float64, 3),
+    ("mg", np.float64, 2), ("tilt_z", np.int64, 1), ("tilt_dst", np.int64, 1), ("tilt_k0", np.float64, 1),
+    ("tilt_k1", np.float64, 1), ("gdot_cols", np.int64, 1), ("node_src", np.int64, 1),
+    ("node_cols", np.int64, 1), ("dac_cols", np.int64, 1), ("dac_chan", np.int64, 1),
+    ("in_keys", np.uint64, 1), ("in_sigma", np.float64, 1), ("in_cols", np.int64, 1),
+    ("foh_cols", np.int64, 1), ("adc_keys", np.uint64, 1), ("jit_keys", np.uint64, 1),
+    ("out_rows", np.int64, 1), ("out_cols", np.int64, 1), ("cpv", np.float64, 1), ("limit", np.float64, 1),
+    ("low", np.float64, 1), ("high", np.float64, 1), ("adc_overflows", np.int64, 1),
+    ("dac_cards", np.int64, 2), ("dac_vpc", np.float64, 1), ("dac_state", np.int64, 2),
+    ("dac_overflows", np.int64, 1), ("dac_last", np.int64, 1), ("scalars", np.float64, 1),
+    ("cc_p", np.int64, 1), ("cc_i", np.int64, 1), ("cc_v", np.float64, 1), ("gc_p", np.int64, 1),
+    ("gc_i", np.int64, 1), ("gc_v", np.float64, 1), ("ll_p", np.int64, 1), ("ll_i", np.int64, 1),
+    ("ll_v", np.float64, 1), ("s_col", np.int64, 1), ("s_row", np.int64, 1), ("s_off", np.int64, 1),
+    ("s_val", np.float64, 1), ("yc_p", np.int64, 1), ("yc_i", np.int64, 1), ("yc_v", np.float64, 1),
+    ("yl_p", np.int64, 1), ("yl_i", np.int64, 1), ("yl_v", np.float64, 1), ("d_p", np.int64, 1),
+    ("d_i", np.int64, 1), ("d_v", np.float64, 1), ("adc_col0", np.int64, 1))
+_AT = {name: k for k, (name, _, _) in enumerate(WORLD_ARRAYS)}
+X, BANK_LAST, COUNTER, BANK_KEYS, MG, GDOT, DAC_CARDS, SCALARS, SYS0, OUTS0, ADC_KEYS = (
+    _AT[a] for a in ("x", "bank_last", "counter", "bank_keys", "mg", "gdot_cols", "dac_cards", "scalars",
+                     "cc_p", "yc_p", "adc_keys"))
+ADC_COL0 = _AT["adc_col0"]
+#: columns of ``dac_cards``, one row per DAC card: first buffer column, channels, range, watchdog
+DAC_COL0, DAC_CHANNELS, DAC_LOW, DAC_HIGH, DAC_WATCHDOG = range(5)
+#: entries of ``scalars``: sample rate, ADC-input noise sigma, jitter gain
+SC_RATE, SC_ADC_SIGMA, SC_JITTER = range(3)
+#: the table's free slots: core states and inputs of the split system
+T_CORE = P.SLOTS * len(WORLD_ARRAYS)
+T_INPUTS = T_CORE + 1
+T_EXTRA = 2
+
+
 @njit(cache=True)
-def world_block(x, start, rate, bank, mg, tilt, gdot_cols, node_src, node_cols, volts, dac_cols,
-                in_keys, in_sigma, in_cols, foh_cols, adc_keys, adc_sigma, jit_keys, jit_gain,
-                out_rows, out_cols, cpv, limit, low, high, overflows, sys, outs, n_inputs, n_out):
-    """Advance the world by ``n = volts.shape[0]`` samples; return ``(counts, y)``.
+def _dac_volts(t, n, dac, present):
+    """Every DAC card's volts over the block, columns as the DAC buffer's."""
+    cards, vpc, state = P.i64_2d(t, DAC_CARDS), P.f64_1d(t, DAC_CARDS + 1), P.i64_2d(t, DAC_CARDS + 2)
+    overflows, last = P.i64_1d(t, DAC_CARDS + 3), P.i64_1d(t, DAC_CARDS + 4)
+    volts = np.empty((n, dac.shape[1]))
+    for i in range(cards.shape[0]):
+        a = cards[i, DAC_COL0]
+        b = a + cards[i, DAC_CHANNELS]
+        v = np.empty((n, b - a))
+        dac_output(dac[:, a:b], present[i] != 0, cards[i, DAC_LOW], cards[i, DAC_HIGH], vpc[i],
+                   cards[i, DAC_WATCHDOG], overflows[a:b], last[a:b], state[i], v)
+        volts[:, a:b] = v
+    return volts
+
+
+@njit(cache=True)
+def _advance_bank(t, n):
+    """The coloured-noise samples ``start - LOOKAHEAD .. start + n + LOOKAHEAD`` of the step's block."""
+    last, counter = P.f64_2d(t, BANK_LAST), P.i64_1d(t, COUNTER)
+    held = last.shape[0]
+    fresh = np.empty((n, last.shape[1]))
+    b = BANK_KEYS
+    advance_streams(fresh, counter[0], P.u64_2d(t, b), P.f64_3d(t, b + 1), P.i64_1d(t, b + 2),
+                    P.f64_2d(t, b + 3), P.f64_3d(t, b + 4), P.f64_3d(t, b + 5))
+    counter[0] += n
+    bank = np.empty((n + held, last.shape[1]))
+    bank[:held] = last
+    bank[held:] = fresh
+    last[:] = bank[n:]
+    return bank
+
+
+@njit(cache=True)
+def world_step(t, start, dac, present, counts, y):
+    """Advance the world whose table is ``t`` by ``n = dac.shape[0]`` samples.
 
     Parameters
     ----------
-    x : ndarray (n_states,)
-        State, advanced in place.
+    t : int64 array
+        The world's table (:data:`WORLD_ARRAYS`, then the numbers of core
+        states and of inputs).
     start : int
         Card cycle of the block's first sample (the white streams' counter).
-    rate : float
-    bank : ndarray (n + 1 + 2 LOOKAHEAD, n_bank)
-        Coloured-noise samples: row ``k`` is the value at sample ``start + k - LOOKAHEAD``
-        (the first ``2 LOOKAHEAD + 1`` rows are the last rows of the previous block).
-    mg : ndarray (n_ground, n_gdot)
-        Ground displacement of every platform DOF from the bank's first
-        ``n_ground`` columns; its sample-to-sample difference times the rate
-        is the held ground velocity, input ``gdot_cols``.
-    tilt : tuple
-        ``(tilt_z, tilt_dst, tilt_k0, tilt_k1)`` of :func:`ground_displacement`.
-    node_src, node_cols : int arrays
-        Bank column and input column of each coloured sensor-node noise.
-    volts : ndarray (n, n_dac)
-        DAC output volts, input columns ``dac_cols``.
-    in_keys, in_sigma, in_cols
-        White input streams (coil and flat node noises): key, standard deviation, input column.
-    foh_cols : int array
-        First-order-held inputs, whose next value follows each input row.
-    adc_keys, adc_sigma, jit_keys, jit_gain
-        White ADC-input noise per ADC column, and the clock jitter as a first
-        difference of another white stream, times ``jit_gain``.
-    out_rows, out_cols : int arrays
-        Output row of ``y`` read by each connected ADC column.
-    cpv, limit, low, high : float arrays
-        Counts per volt, overflow limit and saturation of each ADC column.
-    overflows : int64 array
-        Per ADC column, incremented for every sample beyond ``limit``.
-    sys, outs : tuple
-        The discrete system (:func:`sim_hw.lti.split_system`, :func:`sim_hw.lti.split_outputs`).
-    n_inputs, n_out : int
+    dac : int32 array (n, DAC channels)
+        Every DAC card's block, the cards' channels side by side (``dac_cards``).
+    present : uint8 array (DAC cards,)
+        0 where a card's block did not arrive: its columns are not read.
+    counts : int32 array (n * ADC channels,)
+        Out: every ADC channel's counts; ADC column ``c`` of card ``i`` (the
+        cards' columns side by side, from ``col0[i]``) at
+        ``n col0[i] + k width_i + c - col0[i]``: each card's block one
+        contiguous (n, width) run.
+    y : float64 array (n, outputs)
+        Out: the output rows (ADC channels' volts, then the truth).
     """
-    n = volts.shape[0]
-    n_adc = adc_keys.shape[0]
-    n_foh = foh_cols.shape[0]
+    n = dac.shape[0]
+    x = P.f64_1d(t, X)
+    sc = P.f64_1d(t, SCALARS)
+    rate = sc[SC_RATE]
+    n_inputs = t[T_INPUTS]
+    volts = _dac_volts(t, n, dac, present)
+    bank = _advance_bank(t, n)
+    d = ground_displacement(bank, P.f64_2d(t, MG), P.i64_1d(t, MG + 1), P.i64_1d(t, MG + 2), P.f64_1d(t, MG + 3),
+                            P.f64_1d(t, MG + 4), rate)  # samples start .. start + n
+    g = GDOT
+    gdot_cols, node_src, node_cols = P.i64_1d(t, g), P.i64_1d(t, g + 1), P.i64_1d(t, g + 2)
+    dac_cols, dac_chan = P.i64_1d(t, g + 3), P.i64_1d(t, g + 4)
+    in_keys, in_sigma, in_cols = P.u64_1d(t, g + 5), P.f64_1d(t, g + 6), P.i64_1d(t, g + 7)
+    foh_cols = P.i64_1d(t, g + 8)
     u = np.zeros((n + 1, n_inputs))
-    d = ground_displacement(bank, mg, *tilt, rate)  # samples start .. start + n
     for k in range(n):
         for c in range(d.shape[1]):
             u[k, gdot_cols[c]] = (d[k + 1, c] - d[k, c]) * rate
@@ -112,20 +175,38 @@ def world_block(x, start, rate, bank, mg, tilt, gdot_cols, node_src, node_cols, 
             u[k, node_cols[i]] = bank[k + LOOKAHEAD, node_src[i]]
     for k in range(n):
         for i in range(dac_cols.shape[0]):
-            u[k, dac_cols[i]] = volts[k, i]
+            u[k, dac_cols[i]] = volts[k, dac_chan[i]]
     w = np.empty((n + 1, in_keys.shape[0]))
     white_into(w, in_keys, start)
     for k in range(n + 1):
         for i in range(in_keys.shape[0]):
             u[k, in_cols[i]] = w[k, i] * in_sigma[i]
+    n_foh = foh_cols.shape[0]
     uf = np.empty((n, n_inputs + n_foh))
     for k in range(n):
         for i in range(n_inputs):
             uf[k, i] = u[k, i]
         for i in range(n_foh):
             uf[k, n_inputs + i] = u[k + 1, foh_cols[i]]
-    y = np.empty((n, n_out))
-    step_split(x, uf, y, *sys, *outs)
+    s, o = SYS0, OUTS0  # split_system's arrays, then split_outputs': (indptr, indices, values) and the runs
+    step_split(x, uf, y, t[T_CORE], P.i64_1d(t, s), P.i64_1d(t, s + 1), P.f64_1d(t, s + 2), P.i64_1d(t, s + 3),
+               P.i64_1d(t, s + 4), P.f64_1d(t, s + 5), P.i64_1d(t, s + 6), P.i64_1d(t, s + 7),
+               P.f64_1d(t, s + 8), P.i64_1d(t, s + 9), P.i64_1d(t, s + 10), P.i64_1d(t, s + 11),
+               P.f64_1d(t, s + 12), P.i64_1d(t, o), P.i64_1d(t, o + 1), P.f64_1d(t, o + 2), P.i64_1d(t, o + 3),
+               P.i64_1d(t, o + 4), P.f64_1d(t, o + 5), P.i64_1d(t, o + 6), P.i64_1d(t, o + 7),
+               P.f64_1d(t, o + 8))
+    _adc_counts(t, start, n, y, counts, sc[SC_ADC_SIGMA], sc[SC_JITTER])
+
+
+@njit(cache=True)
+def _adc_counts(t, start, n, y, counts, adc_sigma, jit_gain):
+    """ADC-input noise and jitter added to the channels' volts, then saturated counts (overflows counted)."""
+    a = ADC_KEYS
+    adc_keys, jit_keys = P.u64_1d(t, a), P.u64_1d(t, a + 1)
+    out_rows, out_cols = P.i64_1d(t, a + 2), P.i64_1d(t, a + 3)
+    cpv, limit, low, high = P.f64_1d(t, a + 4), P.f64_1d(t, a + 5), P.f64_1d(t, a + 6), P.f64_1d(t, a + 7)
+    overflows = P.i64_1d(t, a + 8)
+    n_adc = adc_keys.shape[0]
     wa = np.empty((n, n_adc))
     white_into(wa, adc_keys, start)
     wj = np.empty((n + 1, n_adc))
@@ -136,11 +217,13 @@ def world_block(x, start, rate, bank, mg, tilt, gdot_cols, node_src, node_cols, 
             v[k, c] = wa[k, c] * adc_sigma + jit_gain * (wj[k + 1, c] - wj[k, c])
         for i in range(out_rows.shape[0]):
             v[k, out_cols[i]] += y[k, out_rows[i]]
-    counts = np.empty((n, n_adc), np.int32)
-    for k in range(n):
-        for c in range(n_adc):
-            q = np.rint(v[k, c] * cpv[c])
-            if abs(q) > limit[c]:
-                overflows[c] += 1
-            counts[k, c] = np.int32(min(max(q, low[c]), high[c]))
-    return counts, y
+    card_col0 = P.i64_1d(t, ADC_COL0)
+    for i in range(card_col0.shape[0] - 1):
+        a, b = card_col0[i], card_col0[i + 1]
+        base = n * a
+        for k in range(n):
+            for c in range(a, b):
+                q = np.rint(v[k, c] * cpv[c])
+                if abs(q) > limit[c]:
+                    overflows[c] += 1
+                counts[base + k * (b - a) + c - a] = np.int32(min(max(q, low[c]), high[c]))
