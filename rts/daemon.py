@@ -201,11 +201,13 @@ class Daemon:
         The model file.
     zenoh_config : zenoh.Config
         Session configuration (see :func:`drivers.zsession.make_config`).
-    cards : {"zenoh", "loopback"}
+    cards : {"zenoh", "loopback", "replay"}
         ``zenoh``: the cards of ``card_host`` over Zenoh (``sim_hw`` or a
         hardware bridge). ``loopback``: cards that answer at once, each DAC
         channel k returned on ADC channel k of the card with the same
-        number one block later (tests, demonstrations).
+        number one block later (tests, demonstrations). ``replay``: the ADC
+        sets of the card recording ``replay``, as fast as the model takes
+        them; the daemon stops after the last (:mod:`drivers.replay`).
     card_host : str, optional
         The card set to use over Zenoh (default: the model name).
     clock : {"adc", "timer", "free"}
@@ -230,16 +232,24 @@ class Daemon:
         to ``settings_file`` (atomically, off the cycle thread), so that a
         daemon killed without warning restarts with recent settings. 0: only
         at shutdown.
+    replay : path, optional
+        The card recording ``cards="replay"`` reads.
+    record_adc : path, optional
+        Record every ADC set the model runs to this card recording (MCAP), for
+        a later replay.
     """
 
     def __init__(self, model, zenoh_config: zenoh.Config, *, cards: str = "zenoh",
                  card_host: str | None = None, clock: str = "adc", record=None,
                  settings_file=None, restore: bool = True, ipc_wait: float | None = None,
-                 autosave: float = 60.0):
+                 autosave: float = 60.0, replay=None, record_adc=None):
         if clock not in CLOCKS:
             raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
-        if cards not in ("zenoh", "loopback"):
-            raise ValueError(f"cards {cards!r}: expected 'zenoh' or 'loopback'")
+        if cards not in ("zenoh", "loopback", "replay"):
+            raise ValueError(f"cards {cards!r}: expected 'zenoh', 'loopback' or 'replay'")
+        if (cards == "replay") != (replay is not None):
+            raise ValueError("a card recording to replay is given with cards='replay', and only then")
+        self.replay, self.record_adc = replay, record_adc
         self.model = model if isinstance(model, Model) else load(model)
         self.zenoh_config = zenoh_config
         self.cards, self.card_host = cards, card_host or self.model.name
@@ -315,7 +325,20 @@ class Daemon:
                  len(list(self.runner.channels_table)), self.clock, self.cards)
 
     def _driver(self, start):
+        driver = self._cards(start)
+        if self.record_adc is None:
+            return driver
+        from drivers.replay import RecordingCards
+
         m = self.model
+        return RecordingCards(driver, self.record_adc, m.ifo, self.card_host, m.block * m.oversample)
+
+    def _cards(self, start):
+        m = self.model
+        if self.cards == "replay":
+            from drivers.replay import ReplayCards
+
+            return ReplayCards(self.replay)
         if self.cards == "loopback":
             from drivers.loopback import LoopbackDriver
 
@@ -421,6 +444,10 @@ class Daemon:
                 blocks = r.driver.read_adc(ADC_TIMEOUT)
             except AdcTimeout:
                 blocks = None
+            except EOFError as exc:  # a replay's last set has run
+                log.info("%s: %s", self.model.name, exc)
+                self.state = "finished"
+                return
             except BadBlock as exc:
                 self.bad_blocks += 1
                 log.warning("%s: block dropped: %s", self.model.name, exc)

@@ -27,6 +27,12 @@ def add_arguments(parser) -> None:
                         help="zenoh: the card host over Zenoh (sim_hw or a hardware bridge, "
                              "default); loopback: cards that return DAC channel k on ADC channel "
                              "k one block later (tests)")
+    parser.add_argument("--replay", metavar="FILE.mcap",
+                        help="run against a card recording (--record-adc) instead of cards: its ADC "
+                             "sets as fast as the model takes them; the daemon stops after the last")
+    parser.add_argument("--record-adc", metavar="FILE.mcap",
+                        help="record every ADC set the model runs, as the wire carries it, for "
+                             "--replay")
     parser.add_argument("--card-host", metavar="NAME",
                         help="card set to use over Zenoh (default: the model name)")
     parser.add_argument("--record", metavar="FILE|DIR",
@@ -63,10 +69,11 @@ def main(args) -> int:
         z = model.zenoh
         cfg = zsession.config_from_args(args, listen=z.listen, connect=z.connect, mode=z.mode,
                                         config_file=z.config)
-        daemon = Daemon(model, cfg, cards=args.cards, card_host=args.card_host,
+        cards = "replay" if args.replay else args.cards
+        daemon = Daemon(model, cfg, cards=cards, card_host=args.card_host,
                         clock=args.clock, record=args.record, settings_file=args.settings,
                         restore=not args.no_restore, ipc_wait=args.ipc_wait,
-                        autosave=args.autosave)
+                        autosave=args.autosave, replay=args.replay, record_adc=args.record_adc)
     except (ModelError, OSError, ValueError, zenoh.ZError) as exc:
         print(f"rts run: {exc}", file=sys.stderr)
         return 2
@@ -77,7 +84,7 @@ def main(args) -> int:
         daemon.activate()
         m = daemon.model
         print(f"{m.name} active: channels {m.prefix}* and {m.fec_prefix}*, clock {args.clock}, "
-              f"cards {args.cards}" + (f", recording {daemon.recording}" if daemon.recording
+              f"cards {cards}" + (f", recording {daemon.recording}" if daemon.recording
                                        else ""), flush=True)
         daemon.run()
     except Exception as exc:

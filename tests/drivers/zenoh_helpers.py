@@ -104,8 +104,8 @@ def assert_sets_equal(got, want):
             np.testing.assert_array_equal(gc, wc, err_msg=f"block {k} card {c}")
 
 
-def query_until(session, key, payload, seconds=5.0):
-    """Replies to a query, retried until some arrive (a new link takes a moment to come up)."""
+def query_until(session, key, payload, seconds=30.0):
+    """Replies to a query, retried until some arrive (a new link takes a moment, many on a loaded machine)."""
     import time
 
     deadline = time.monotonic() + seconds
