@@ -840,6 +840,6 @@ class Pacer:
         """Wait for the next block's due time; return its start lateness, s."""
         self.due = self.t0 + self.k * self.period
         late = wait_until(self.due)
-        self.deadline = self.due + self.period
+        self.deadline = self.t0 + (self.k + 1) * self.period   # the next due time, to the last bit
         self.k += 1
         return late
