@@ -11,17 +11,22 @@ applied during that sample; ADC channels 4-7 read a sample counter
 prints ``ready`` when it serves, and at SIGTERM one JSON line of its counters.
 """
 
-import argparse
-import json
-import queue
 import signal
-import struct
-import sys
-import threading
-import time
 
-import numpy as np
-import zenoh
+# SIGTERM blocked before anything starts a thread (numpy's BLAS pool, Zenoh's runtime):
+# every thread inherits the mask, and one thread takes the signal with sigwait (main)
+signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import queue  # noqa: E402
+import struct  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import zenoh  # noqa: E402
 
 HEADER = struct.Struct("<4sBBBBHHIIIQq")  # the 40-byte header of the protocol table
 VERSION = (1, 0)
@@ -70,7 +75,8 @@ def main():
     args = ap.parse_args()
     base = f"rts/{args.ifo}/cards/{args.host}"
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    # no handler, which a library could displace or a thread outside Python receive
+    threading.Thread(target=lambda: (signal.sigwait({signal.SIGTERM}), stop.set()), daemon=True).start()
     counters = {"blocks": 0, "applied": 0, "missed": 0, "dropped": {}}
     inbox = queue.SimpleQueue()
 
