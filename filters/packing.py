@@ -35,7 +35,7 @@ class PackedArrays:
         One per spec, C-contiguous.
     extra : int
         Free int64 slots after the arrays' (for integer scalars), from
-        :attr:`extra0`.
+        ``SLOTS * len(specs)``.
 
     Raises
     ------
@@ -60,8 +60,6 @@ class PackedArrays:
         self.arrays = arrays
         #: the int64 table the compiled code reads
         self.table = table
-        #: index of the first free slot
-        self.extra0 = SLOTS * len(specs)
 
 
 @intrinsic
@@ -115,12 +113,6 @@ def u64_1d(t, k):
 def u64_2d(t, k):
     """Array ``k`` of table ``t``: uint64, 2-D."""
     return nb.carray(_pointer(t[SLOTS * k], np.uint64(0)), (t[SLOTS * k + 1], t[SLOTS * k + 2]))
-
-
-@nb.njit(cache=True, inline="always")
-def i32_2d(t, k):
-    """Array ``k`` of table ``t``: int32, 2-D."""
-    return nb.carray(_pointer(t[SLOTS * k], np.int32(0)), (t[SLOTS * k + 1], t[SLOTS * k + 2]))
 
 
 @nb.njit(cache=True, inline="always")

@@ -27,6 +27,8 @@ from drivers.base import CardSpec
 
 
 _INT32 = np.iinfo(np.int32)
+
+
 def int32_counts(counts) -> np.ndarray:
     """DAC counts as int32 (as on the wire): a wider value is beyond any converter's range, and clipped alike."""
     counts = np.asarray(counts)

@@ -688,7 +688,7 @@ class World:
         n = int(n)
         if n <= 0:
             raise ValueError(f"step: expected n > 0 samples, got {n}")
-        buf = np.empty((n, self._dac_cards[-1, 0] + self._dac_cards[-1, 1]), np.int32)
+        buf = np.empty((n, self._dac_slots[-1][3]), np.int32)
         present = np.zeros(len(self._dac_slots), np.uint8)
         for i, (pl, pos, a, b) in enumerate(self._dac_slots):  # a malformed block is refused before anything moves
             blocks = (dac or {}).get(pl)

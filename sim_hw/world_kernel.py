@@ -219,11 +219,10 @@ def _adc_counts(t, start, n, y, counts, adc_sigma, jit_gain):
             v[k, out_cols[i]] += y[k, out_rows[i]]
     card_col0 = P.i64_1d(t, ADC_COL0)
     for i in range(card_col0.shape[0] - 1):
-        a, b = card_col0[i], card_col0[i + 1]
-        base = n * a
+        c0, c1 = card_col0[i], card_col0[i + 1]
         for k in range(n):
-            for c in range(a, b):
+            for c in range(c0, c1):
                 q = np.rint(v[k, c] * cpv[c])
                 if abs(q) > limit[c]:
                     overflows[c] += 1
-                counts[base + k * (b - a) + c - a] = np.int32(min(max(q, low[c]), high[c]))
+                counts[n * c0 + k * (c1 - c0) + c - c0] = np.int32(min(max(q, low[c]), high[c]))
