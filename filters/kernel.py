@@ -24,6 +24,10 @@ from filters.ramp import ramp_load, ramp_update
 from filters.records import RecordError
 from filters.sos import BIQUAD, form_code, online_to_biquad
 
+#: SWSTAT's source bits in the request word, and the SWSTAT bit each sets
+_SWSTAT_SOURCE = np.array(R.SWSTAT_SOURCE, dtype=np.int64)
+_SWSTAT_WEIGHTS = np.int64(1) << np.arange(len(R.SWSTAT_SOURCE), dtype=np.int64)
+
 NFM = 10
 MAX_SOS = 10
 NCOEF = 1 + 4 * MAX_SOS
@@ -690,9 +694,9 @@ class ModuleBank:
         mf = self.mf.reshape(self.n, NMF)
         req = self.mi[MI_REQ::NMI]
         rt = self.mi[MI_RT::NMI]
-        stat = np.zeros(self.n, dtype=np.int64)
-        for i, bit in enumerate(R.SWSTAT_SOURCE):
-            stat |= np.where(req & bit, 1 << i, 0)
+        # SWSTAT bit i is request bit SWSTAT_SOURCE[i]: one pass over all of them (the
+        # readbacks run 16 times a second beside the cycle thread: few NumPy calls)
+        stat = ((req[:, None] & _SWSTAT_SOURCE) != 0).astype(np.int64) @ _SWSTAT_WEIGHTS
         stat |= np.where(rt & R.GAIN_RAMPING, R.SWSTAT_GAIN_RAMPING, 0)
         stat |= np.where(rt & R.OFFSET_RAMPING, R.SWSTAT_OFFSET_RAMPING, 0)
         mask = np.asarray(self._swmask, dtype=np.int64)
@@ -710,6 +714,18 @@ class ModuleBank:
             "SW2R": ((req >> 16) & R.SW2R_REQUEST_MASK) | ((rt >> 16) & R.SW2R_RT_MASK),
             "SWSTAT": stat,
         }
+
+    def setting_readbacks(self, slots) -> dict[str, list]:
+        """``GAIN OFFSET TRAMP LIMIT SWREQ SWMASK`` of the modules ``slots`` at once.
+
+        The values `read` gives one at a time, as lists in the order of
+        ``slots``: a thousand `read` calls would hold the interpreter for
+        half a millisecond.
+        """
+        out = {k: [self._settings[m][k] for m in slots] for k in ("GAIN", "OFFSET", "TRAMP", "LIMIT")}
+        out["SWREQ"] = [self._swreq[m] for m in slots]
+        out["SWMASK"] = [self._swmask[m] for m in slots]
+        return out
 
     def swstat(self, m: int) -> int:
         """SWSTAT of module ``m``: settings bits, ramping flags, SWREQ mismatch flag."""

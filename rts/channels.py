@@ -116,6 +116,7 @@ class ChannelTable:
         self._owner: dict[str, str] = {}
         self._part = None
         self._rb_plan = None
+        self._swstr_seen: dict[int, str] = {}
         self._build()
 
     # ------------------------------------------------------------------
@@ -147,6 +148,7 @@ class ChannelTable:
         r = self.runner
         snap, live = r.snapshot["bank"], r.bank
         rb = {k: v[slots].tolist() for k, v in snap.readbacks().items()}
+        rb.update(live.setting_readbacks(slot_list))
         live_req = live.mi[K_MI_REQ::K_NMI][slots]
         values = {}
         for sfx, names in by_suffix.items():
@@ -157,7 +159,7 @@ class ChannelTable:
             elif sfx == "SW2S":
                 vals = ((live_req >> 16) & 0xFFFF).tolist()
             elif sfx == "SWSTR":
-                vals = [R.swstr(v) for v in rb["SWSTAT"]]
+                vals = [self._swstr(v) for v in rb["SWSTAT"]]
             elif sfx.startswith("Name"):
                 i = int(sfx[4:])
                 vals = [snap.labels[m][i] for m in slot_list]
@@ -172,6 +174,13 @@ class ChannelTable:
         for c in others:
             values[c.name] = c.read()
         return values
+
+    def _swstr(self, swstat: int) -> str:
+        """SWSTR of a SWSTAT value, remembered: a model's modules show few distinct ones."""
+        text = self._swstr_seen.get(swstat)
+        if text is None:
+            text = self._swstr_seen[swstat] = R.swstr(swstat)
+        return text
 
     def _plan_record_values(self):
         prog = self.runner.program

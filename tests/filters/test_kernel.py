@@ -167,3 +167,9 @@ def test_readbacks_of_all_modules_equal_one_at_a_time_reads():
         for m in range(4):
             assert values[m] == bank.read(m, sfx), (sfx, m)
     assert rb["SWSTAT"][2] & 0x10000000 and rb["SWSTAT"][3] & 0x40000
+    slots = [3, 0, 2]
+    settings = bank.setting_readbacks(slots)
+    assert set(settings) == {"GAIN", "OFFSET", "TRAMP", "LIMIT", "SWREQ", "SWMASK"}
+    for sfx, values in settings.items():
+        assert values == [bank.read(m, sfx) for m in slots], sfx
+    assert settings["GAIN"][2] == 5.0 and settings["SWMASK"][0] == 0x1FFFF
