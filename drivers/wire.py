@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import orjson
 
 from drivers.base import BadBlock
 
@@ -373,8 +374,33 @@ def card_set_info(
 
 
 def readback_message(gps_ns: int | None, values: dict[str, Any]) -> bytes:
-    """The 16 Hz slow readback publication: ``{"v", "gps_ns", "values"}``."""
-    return encode_json({"gps_ns": gps_ns, "values": values})
+    """The 16 Hz slow readback publication: ``{"v", "gps_ns", "values"}``.
+
+    Encoded by orjson: for a thousand records the standard library's encoder
+    takes a third of a millisecond warm, and several in a busy daemon, all
+    that time holding the GIL against the cycle thread; orjson takes a
+    fifteenth of it. The message is the same JSON. Values orjson would write
+    as null (NaN, infinity; None) take the standard encoder, which refuses
+    NaN and infinity as :func:`encode_json` does.
+
+    Raises
+    ------
+    ValueError
+        A value is NaN or infinite (the protocol's ``"nan"`` strings are the
+        caller's to make).
+    TypeError
+        A value is not a number, a string, None or a NumPy scalar.
+    """
+    try:
+        body = orjson.dumps(values, option=orjson.OPT_SERIALIZE_NUMPY)
+    except orjson.JSONEncodeError as exc:
+        raise TypeError(f"readback values: {exc}") from None
+    if b"null" in body:   # or a string holding "null": the standard path is as right
+        plain = {k: v.item() if isinstance(v, np.generic) else v for k, v in values.items()}
+        return encode_json({"gps_ns": gps_ns, "values": plain})
+    head = b'{"v":"%s","gps_ns":%s,"values":' % (VERSION_STR.encode(),
+                                                  b"null" if gps_ns is None else b"%d" % gps_ns)
+    return head + body + b"}"
 
 
 def ipc_sync_words(cycle0: int, n: int, rate: int) -> np.ndarray:

@@ -254,9 +254,8 @@ class ChannelServer:
         """
         values = self._snapshot()
         try:
-            # Plain finite numbers and strings, as nearly always: one pass of the C encoder.
-            # The per-value conversion (NumPy scalars, NaN) costs as much again, in a thread
-            # that holds the GIL against the cycle thread.
+            # Finite numbers and strings, as nearly always: one pass of orjson. The
+            # per-value conversion (NaN) costs far more, holding the GIL against the cycle.
             msg = wire.readback_message(self._gps(), values)
         except (TypeError, ValueError):
             msg = wire.readback_message(self._gps(), {k: _json_value(v) for k, v in values.items()})

@@ -1,5 +1,6 @@
 """The wire format: round trips, and every malformed header refused with its reason."""
 
+import json
 import struct
 
 import numpy as np
@@ -95,6 +96,24 @@ def test_json_messages_carry_and_check_version():
     with pytest.raises(ValueError):
         wire.encode_json({"value": float("nan")})
 
+
+
+def test_readbacks_encode_as_the_standard_encoder_would():
+    values = {"X1:ISI-P1_GAIN": 1.5, "X1:ISI-P1_SWSTAT": 4, "X1:ISI-P1_SWSTR": "IN,OT",
+              "X1:ISI-P1_OUT16": np.float64(-2.5e-12), "X1:ISI-P1_SW1S": np.int64(1 << 40),
+              "X1:ISI-P1_Name00": "null and void", "X1:ISI-P1_X": 0.1 + 0.2}
+    plain = {k: v.item() if isinstance(v, np.generic) else v for k, v in values.items()}
+    for gps in (1_400_000_000_123_456_789, None):
+        msg = wire.readback_message(gps, values)
+        assert json.loads(msg) == json.loads(wire.encode_json({"gps_ns": gps, "values": plain}))
+        assert wire.decode_json(msg)["values"]["X1:ISI-P1_X"] == 0.1 + 0.2   # float64 round trip
+    with pytest.raises(ValueError):              # as encode_json: NaN is the caller's to spell
+        wire.readback_message(1, {"X1:ISI-P1_GAIN": float("nan")})
+    with pytest.raises(ValueError):
+        wire.readback_message(1, {"X1:ISI-P1_GAIN": np.float64("inf")})
+    assert json.loads(wire.readback_message(1, {"X1:A-B": None}))["values"] == {"X1:A-B": None}
+    with pytest.raises(TypeError):
+        wire.readback_message(1, {"X1:A-B": object()})
 
 def test_key_expressions():
     assert wire.card_key("X1", "P1", "adc/0") == "rts/X1/cards/P1/adc/0"
