@@ -29,7 +29,7 @@ Besides the channel keys, a daemon answers:
 ``rts/<ifo>/models/<model>/daemon/status``
     ``{"state", "model", "ifo", "clock", "cycle", "gps_ns", "rate",
     "recording", "daq_dropped", "settings_file", "restored", "recoveries", "bad_blocks",
-    "excitations"}``.
+    "excitations", "pid", "rt_priority"}``.
 ``rts/<ifo>/models/<model>/daemon/settings``
     ``{"values": {channel: value}}``, the settings a snapshot holds
     (:func:`rts.snap.is_setting`).
@@ -60,7 +60,7 @@ import zenoh
 from drivers import wire
 from drivers.base import AdcTimeout, BadBlock, CardSpec
 from drivers.zenoh_entities import request, undeclare_all
-from rts import snap
+from rts import sched, snap
 from rts.channel_server import ChannelServer
 from rts.excitation import WAVEFORMS, Excitation
 from rts.gps import gps_now, gps_ns
@@ -237,12 +237,19 @@ class Daemon:
     record_adc : path, optional
         Record every ADC set the model runs to this card recording (MCAP), for
         a later replay.
+    rt_priority : int, optional
+        Run the daemon's threads (the cycle, Zenoh's, the readbacks) under
+        ``SCHED_FIFO`` at this priority from :meth:`activate` on
+        (:mod:`rts.sched`); the DAQ recorder, a process of its own started
+        before, stays ordinary. Refused (``PermissionError``) where the
+        process may not; default: the policy the daemon was started with.
     """
 
     def __init__(self, model, zenoh_config: zenoh.Config, *, cards: str = "zenoh",
                  card_host: str | None = None, clock: str = "adc", record=None,
                  settings_file=None, restore: bool = True, ipc_wait: float | None = None,
-                 autosave: float = 60.0, replay=None, record_adc=None):
+                 autosave: float = 60.0, replay=None, record_adc=None,
+                 rt_priority: int | None = None):
         if clock not in CLOCKS:
             raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
         if cards not in ("zenoh", "loopback", "replay"):
@@ -259,6 +266,8 @@ class Daemon:
         self.restore = restore
         self.autosave = autosave
         self.ipc_wait = ipc_wait
+        self.rt_priority = None if rt_priority is None else sched.check_priority(rt_priority)
+        self._realtime = False
         self._ipc = None
         self._saved: dict | None = None
         self._autosaver: threading.Thread | None = None
@@ -406,6 +415,13 @@ class Daemon:
         info = getattr(self.runner.driver, "info", None) or {}
         if self._ipc is not None and self.ipc_wait is None and info.get("clock") == "lockstep":
             self._ipc.wait = 1.0
+        if self.rt_priority is not None:
+            # every thread, the readbacks' too: a thread left ordinary would be preempted
+            # by the other daemons while holding the GIL, and the cycle would wait for it
+            sched.realtime(self.rt_priority)
+            self._realtime = True
+            log.info("%s: threads under SCHED_FIFO, priority %d (the DAQ recorder's not)",
+                     self.model.name, self.rt_priority)
         self.state = "active"
         log.info("%s active", self.model.name)
 
@@ -625,6 +641,7 @@ class Daemon:
             "settings_file": str(self.settings_file), "restored": len(self.restored),
             "recoveries": self.recoveries, "bad_blocks": self.bad_blocks,
             "excitations": len(self._exc), "pid": os.getpid(),
+            "rt_priority": self.rt_priority if self._realtime else None,
         }
 
     def _reply(self, query, obj) -> None:

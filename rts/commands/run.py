@@ -17,6 +17,7 @@ HELP = "run a model: the per-platform front-end daemon"
 def add_arguments(parser) -> None:
     """Options of ``rts run``."""
     from drivers import zsession
+    from rts import sched
 
     parser.add_argument("model", metavar="MODEL.yaml", help="the model file")
     parser.add_argument("--clock", choices=("adc", "timer", "free"), default="adc",
@@ -50,6 +51,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--autosave", type=float, default=60.0, metavar="SECONDS",
                         help="save changed settings this often, so that a killed daemon restarts "
                              "with recent ones (default 60; 0: only at shutdown)")
+    sched.add_argument(parser)
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     zsession.add_arguments(parser)
 
@@ -73,7 +75,8 @@ def main(args) -> int:
         daemon = Daemon(model, cfg, cards=cards, card_host=args.card_host,
                         clock=args.clock, record=args.record, settings_file=args.settings,
                         restore=not args.no_restore, ipc_wait=args.ipc_wait,
-                        autosave=args.autosave, replay=args.replay, record_adc=args.record_adc)
+                        autosave=args.autosave, replay=args.replay, record_adc=args.record_adc,
+                        rt_priority=args.rt_priority)
     except (ModelError, OSError, ValueError, zenoh.ZError) as exc:
         print(f"rts run: {exc}", file=sys.stderr)
         return 2

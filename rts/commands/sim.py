@@ -20,6 +20,7 @@ HELP = "serve the simulated cards of a world file over Zenoh (realtime or lockst
 def add_arguments(parser) -> None:
     """Options of ``rts sim``."""
     from drivers.zsession import add_arguments as zenoh_arguments
+    from rts import sched
 
     parser.add_argument("world", metavar="WORLD.yaml", help="world description")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
@@ -38,6 +39,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--timing", metavar="FILE.npz",
                         help="realtime: write each block's cycle, publication lateness and the "
                              "time each DAC answer took to this file at exit")
+    sched.add_argument(parser)
     zenoh_arguments(parser)
 
 
@@ -46,6 +48,7 @@ def main(args) -> int:
     import zenoh
 
     from drivers.zsession import config_from_args
+    from rts import sched
     from sim_hw.card_server import CardServer
     from sim_hw.world import World
 
@@ -71,6 +74,12 @@ def main(args) -> int:
             print(f"rts sim: {exc}", file=sys.stderr)
             return 2
         with server:
+            if args.rt_priority is not None:
+                try:
+                    sched.realtime(args.rt_priority)
+                except (PermissionError, ValueError) as exc:
+                    print(f"rts sim: {exc}", file=sys.stderr)
+                    return 2
             print(f"rts sim: serving {', '.join(server.served)} at {server.rate} Hz, "
                   f"{args.block} samples a block, {args.clock} clock, on rts/{args.ifo}/cards/*",
                   file=sys.stderr, flush=True)
