@@ -125,6 +125,18 @@ def _wait_state(port, state, model="x1crd", timeout=10.0):
     raise AssertionError(f"daemon still {st['state']!r} after {timeout} s, expected {state!r}")
 
 
+def _wait_adc_bit_clear(port, timeout=10.0):
+    """Until STATE_WORD's ADC bit reads clear: refreshed with the readbacks, and a loaded
+    machine may stall the card process past 100 ms now and then, which rightly sets it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        word = ch_json(port, "--model", "x1crd", "get", "X1:FEC-91_STATE_WORD")["X1:FEC-91_STATE_WORD"]
+        if not word & 0x4:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"STATE_WORD {word:#x}: the ADC bit still set after {timeout} s of ADC blocks")
+
+
 @pytest.mark.slow
 def test_when_the_adc_stops_the_daemon_keeps_serving_and_recovers_on_its_own(tmp_path):
     cport = free_port()
@@ -134,8 +146,7 @@ def test_when_the_adc_stops_the_daemon_keeps_serving_and_recovers_on_its_own(tmp
                     "--connect", f"tcp/127.0.0.1:{cport}", model=DATA / "ch_cards.yaml",
                     name="x1crd") as (port, proc):
             _wait_state(port, "active")
-            assert not ch_json(port, "--model", "x1crd", "get", "X1:FEC-91_STATE_WORD")[
-                "X1:FEC-91_STATE_WORD"] & 0x4
+            _wait_adc_bit_clear(port)
             cards.send_signal(signal.SIGKILL)
             cards.wait(10)
             st = _wait_state(port, "error")
@@ -145,9 +156,7 @@ def test_when_the_adc_stops_the_daemon_keeps_serving_and_recovers_on_its_own(tmp
             cards = _cards(cport)
             st = _wait_state(port, "active")
             assert st["recoveries"] >= 1 and proc.poll() is None
-            time.sleep(1.2)  # STATE_WORD is refreshed with the readbacks
-            v = ch_json(port, "get", "X1:FEC-91_STATE_WORD")
-            assert not v["X1:FEC-91_STATE_WORD"] & 0x4
+            _wait_adc_bit_clear(port)
     finally:
         cards.kill()
         cards.wait(10)

@@ -45,7 +45,8 @@ def test_a_block_ending_after_its_deadline_is_an_overrun_and_before_it_is_not(ma
     assert r.diag.overruns == 1
     assert r.step()                        # no deadline given, timer clock: none
     assert r.diag.overruns == 1
-    r.run(blocks=64)                      # past the second's end: the TIMING bit shows it
+    for _ in range(64):                   # past the second's end: the TIMING bit shows it
+        r.step(deadline=time.perf_counter() + 60.0)   # (paced blocks could overrun on a busy CI)
     assert r.diag.overruns == 1 and r.get(FEC + "OVERRUN_CNT") == 1
     assert r.get(FEC + "STATE_WORD") & D.STATE_TIMING
 
