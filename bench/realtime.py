@@ -3,9 +3,9 @@
 For each setting (2048 Hz with 2-sample blocks, the paper's DAC rate, and
 16384 Hz with 16-sample blocks) this starts, as an operator would::
 
-    rts sim models/gemini_world.yaml --clock realtime --rate R --block B --listen EP0
-    rts run gemini_p1_et.yaml --card-host P1 --connect EP0 --listen EP1 --record DIR
-    rts run gemini_p2_et.yaml --card-host P2 --connect EP0 --listen EP2 --record DIR
+    rts sim models/gemini_world.yaml --clock realtime --rate R --block B --listen EP0 --rt-priority 50
+    rts run gemini_p1_et.yaml --card-host P1 --connect EP0 --listen EP1 --record DIR --rt-priority 50
+    rts run gemini_p2_et.yaml --card-host P2 --connect EP0 --listen EP2 --record DIR --rt-priority 50
 
 closes the loops with the operator's closing plan (``models.closed_loop``),
 resets the diagnostics (DIAG_RESET), and measures ``--seconds`` of real time.
@@ -34,10 +34,12 @@ before each setting as the cores that one busy loop per CPU obtains in 2 s
 against the cores the three processes used; and, before each setting, the
 same three processes with bare Zenoh and no work (``bench/zenoh_chain.py``,
 for ``--floor-seconds``): how many answers even they have in time, their
-answer time and their CPU. For the link alone, ``bench/transport.py``.
+answer time and their CPU (under ordinary scheduling: the floor is what the
+link and the machine give by themselves). For the link alone,
+``bench/transport.py``.
 
 Usage: ``python bench/realtime.py [--seconds 60] [--settings 2048x2,16384x16]
-[--floor-seconds 10] [--open-loop] [--no-record] [--nice N] [--keep DIR] [--json]``.
+[--floor-seconds 10] [--open-loop] [--no-record] [--rt-priority 50] [--keep DIR] [--json]``.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import zenoh
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -70,6 +73,7 @@ STARTUP_TIMEOUT = 180.0                 # a fresh clone compiles the kernels fir
 REQUEST_TIMEOUT = 30.0
 READING_TIMEOUT = 5.0                   # the once-a-second readings during the span
 SETTLE_S = 2.0                          # after the closing plan, before the span
+DEFAULT_RT_PRIORITY = 50                # the daemons' SCHED_FIFO priority (rts.sched)
 WD_OK = 1                               # DACKILL _STATE: 1 = OK (monitoring)
 
 
@@ -112,17 +116,16 @@ def model_files(rate: int, block: int, where: Path) -> Path:
 class Processes:
     """The daemons of one setting; each stopped on exit, whatever happened."""
 
-    def __init__(self, logs: Path, nice: int = 0):
-        self.logs, self.nice = logs, nice
+    def __init__(self, logs: Path):
+        self.logs = logs
         self.procs: dict[str, subprocess.Popen] = {}
         self._files = []
 
     def start(self, name: str, args: list[str]) -> None:
         log = open(self.logs / f"{name}.log", "w")
         self._files.append(log)
-        prefix = ["nice", "-n", str(self.nice)] if self.nice else []
         self.procs[name] = subprocess.Popen(
-            [*prefix, sys.executable, "-m", "rts.cli", *args], cwd=REPO, stdout=subprocess.PIPE,
+            [sys.executable, "-m", "rts.cli", *args], cwd=REPO, stdout=subprocess.PIPE,
             stderr=log, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
 
     def check(self) -> None:
@@ -202,7 +205,7 @@ def _pct(x, unit=1e6) -> dict:
 
 
 def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
-                record: bool, nice: int = 0) -> dict:
+                record: bool, rt_priority: int = 0) -> dict:
     """Run the three daemons at one setting; the figures of the measured span."""
     where = model_files(rate, block, work)
     cores = cores_available()
@@ -210,16 +213,18 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
     ports = [zenoh_chain.free_port() for _ in range(3)]
     eps = [f"tcp/127.0.0.1:{p}" for p in ports]
     timing = work / "timing.npz"
-    procs = Processes(work, nice)
+    procs = Processes(work)
+    rt = ["--rt-priority", str(rt_priority)] if rt_priority else []
     try:
         procs.start("world", ["sim", str(WORLD), "--clock", "realtime", "--rate", str(rate),
-                              "--block", str(block), "--listen", eps[0], "--timing", str(timing)])
+                              "--block", str(block), "--listen", eps[0], "--timing", str(timing), *rt])
         for k, (pl, m) in enumerate(models.items(), start=1):
             snap = work / f"{m.name}.snap"
             shutil.copy2(wm.SNAP_DIR / f"{m.name}_safe.snap", snap)
             procs.start(m.name, ["run", str(where / f"{STEMS[pl]}.yaml"), "--card-host", pl,
                                  "--connect", eps[0], "--listen", eps[k], "--settings", str(snap),
-                                 "--clock", "adc", *(["--record", str(work)] if record else [])])
+                                 "--clock", "adc", *(["--record", str(work)] if record else []),
+                                 *rt])
         ch = wait_daemons(eps, [m.name for m in models.values()], procs, STARTUP_TIMEOUT)
         try:
             clients = {name: c for (_, name), c in ch.clients.items()}
@@ -293,7 +298,8 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
                   "answers_late_fraction": float(late.mean()) if blocks else None})
     return {
         "rate": rate, "block": block, "seconds": wall, "blocks": blocks,
-        "period_us": period * 1e6, "loops_closed": close, "recording": record, "nice": nice,
+        "period_us": period * 1e6, "loops_closed": close, "recording": record,
+        "rt_priority": rt_priority,
         "load_average": {"start": load0, "end": load1}, "cores_available": cores,
         "cores_used": sum(cpu1[n] - cpu0[n] for n in cpu1) / wall,
         "daemons": daemons,
@@ -313,8 +319,9 @@ def report(r: dict) -> str:
     la = r["load_average"]
     out = [f"{r['rate']} Hz x {r['block']} samples ({r['blocks']} blocks in {r['seconds']:.0f} s, "
            f"deadline {r['period_us']:.0f} us; loops {'closed' if r['loops_closed'] else 'open'}, "
-           f"DAQ {'recorded' if r['recording'] else 'off'}, nice {r['nice']}; load average "
-           f"{la['start'][0]:.2f} -> {la['end'][0]:.2f}; {r['cores_used']:.2f} cores used by the "
+           f"DAQ {'recorded' if r['recording'] else 'off'}, "
+           + (f"SCHED_FIFO {r['rt_priority']}" if r["rt_priority"] else "ordinary scheduling")
+           + f"; load average {la['start'][0]:.2f} -> {la['end'][0]:.2f}; {r['cores_used']:.2f} cores used by the "
            f"three, {r['cores_available']:.2f} available to busy loops just before)"]
     for name, d in r["daemons"].items():
         a = d["answer"]
@@ -348,9 +355,9 @@ def main() -> int:
     ap.add_argument("--open-loop", action="store_true", help="leave the loops open (DACKILL tripped)")
     ap.add_argument("--no-record", action="store_true", help="do not record the DAQ lists")
     ap.add_argument("--keep", metavar="DIR", help="keep logs, timing records and recordings here")
-    ap.add_argument("--nice", type=int, default=0,
-                    help="run the daemons at this nice value (negative, as root: ahead of the "
-                         "machine's other work, as a front end runs on its own cores)")
+    ap.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+                    help="the three processes' --rt-priority: every thread under SCHED_FIFO at N, "
+                         "as a front end's cycle runs (0: ordinary scheduling)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     settings = [tuple(int(v) for v in s.split("x")) for s in args.settings.split(",")]
@@ -364,10 +371,14 @@ def main() -> int:
                 floor = (zenoh_chain.run_chain(rate, block, args.floor_seconds)
                          if args.floor_seconds > 0 else None)
                 r = run_setting(rate, block, args.seconds, work, not args.open_loop,
-                                not args.no_record, args.nice)
+                                not args.no_record, args.rt_priority)
                 r["floor"] = floor
-            except (RuntimeError, TimeoutError, OSError) as exc:   # the next setting still runs
-                r = {"rate": rate, "block": block, "error": str(exc)}
+            except (RuntimeError, TimeoutError, OSError, zenoh.ZError) as exc:   # the next setting still runs
+                why = str(exc)
+                if args.rt_priority and "no reply" in why:
+                    why += (" (real-time daemons that cannot keep up leave this ordinary process "
+                            "5 % of the machine: try --rt-priority 0)")
+                r = {"rate": rate, "block": block, "error": why}
             results.append(r)
             if not args.json:
                 if "error" in r:

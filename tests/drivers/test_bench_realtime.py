@@ -3,7 +3,8 @@
 No figure is asserted (speed is the bench's business): only that the three
 processes ran, were measured, and report what an open-loop GEMINI start
 must show (every DACKILL still tripped, STATE_WORD's DACKILL bit set), and
-that the bare-Zenoh floor of the same shape ran before them.
+that the bare-Zenoh floor of the same shape ran before them. Under ordinary
+scheduling: real-time daemons on a loaded CI machine would starve pytest.
 """
 
 from __future__ import annotations
@@ -24,13 +25,13 @@ def test_realtime_bench_measures_three_daemons(tmp_path):
     out = subprocess.run(
         [sys.executable, str(REPO / "bench" / "realtime.py"), "--seconds", "3", "--settings",
          "2048x2", "--floor-seconds", "1", "--open-loop", "--no-record", "--keep", str(tmp_path),
-         "--json"],
+         "--rt-priority", "0", "--json"],
         cwd=REPO, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout)
     (r,) = result["settings"]
     assert "error" not in r, r["error"]
-    assert (r["rate"], r["block"], r["loops_closed"]) == (2048, 2, False)
+    assert (r["rate"], r["block"], r["loops_closed"], r["rt_priority"]) == (2048, 2, False, 0)
     assert r["blocks"] > 0 and r["period_us"] == pytest.approx(2 / 2048 * 1e6)
     assert set(r["daemons"]) == {"x1isip1", "x1isip2"}
     for d in r["daemons"].values():
