@@ -110,14 +110,16 @@ class RecordingCards:
         return blocks
 
     def _deliver_to(self, on_set, on_lost=None):
-        """As the inner driver's ``deliver_to``, each set recorded before it is handed on."""
+        """As the inner driver's ``deliver_to``, each set the model ran recorded."""
         if on_set is None:
             self.driver.deliver_to(None)
             return
 
         def recorded(blocks):
-            self._record(blocks)
-            on_set(blocks)
+            ran = on_set(blocks)
+            if ran:
+                self._record(blocks)
+            return ran
 
         self.driver.deliver_to(recorded, on_lost)
 

@@ -247,7 +247,9 @@ class ZenohCards:
         Parameters
         ----------
         on_set : callable, optional
-            ``on_set(list of AdcBlock)``.
+            ``on_set(list of AdcBlock)``, True when the model ran the set (a
+            stopping or halted daemon drops it: a card recording must not
+            hold it, :class:`drivers.replay.RecordingCards`).
         on_lost : callable, optional
             ``on_lost(str)``, the reason.
         """

@@ -489,15 +489,16 @@ class Daemon:
         gone: list[str] = []
         failed: list[BaseException] = []
 
-        def on_set(blocks):
+        def on_set(blocks) -> bool:
             if self._stop.is_set() or self._halted:
-                return
+                return False      # not run: not recorded either (--record-adc)
             try:
                 self._block(blocks, time.perf_counter() - last[0])
             except Exception as exc:  # raised from run() below, as the reading loop would
                 failed.append(exc)
                 self._stop.set()
             last[0] = time.perf_counter()
+            return True
 
         r.driver.deliver_to(on_set, gone.append)
         try:

@@ -106,6 +106,31 @@ def test_replay_keeps_the_cards_and_refuses_a_dac_block_for_another_cycle(tmp_pa
         rep.read_adc(0.1)
 
 
+class _Delivering(LoopbackDriver):
+    """Loopback cards that hand their sets over (as ``ZenohCards.deliver_to``), on ``push``."""
+
+    def deliver_to(self, on_set=None, on_lost=None):
+        self.on_set = on_set
+
+    def push(self):
+        return self.on_set(LoopbackDriver.read_adc(self, 0.1))
+
+
+def test_a_delivered_set_the_model_did_not_run_is_not_recorded(tmp_path):
+    # a daemon stopping (or halted) drops the sets still coming: the replay must not run them
+    spec = CardSpec("adc", 0, "PCIe-16AI64SSC", 4, 16, 2048, 2)
+    cards = _Delivering([spec], [], 2, start_cycle=100, source=lambda c, n: [np.full((n, 4), c, np.int32)])
+    rec = RecordingCards(cards, tmp_path / "cards.mcap", "X1", "P9", block=2)
+    rec.configure()
+    ran = iter([True, False, True])
+    rec.deliver_to(lambda blocks: next(ran))
+    assert [cards.push() for _ in range(3)] == [True, False, True]
+    rec.close()
+    rep = ReplayCards(tmp_path / "cards.mcap")
+    assert rep.sets == rec.sets == 2
+    assert [rep.read_adc(0.1)[0].cycle for _ in range(2)] == [100, 104]
+
+
 def _recording_by_hand(path, frames):
     info = wire.card_set_info("P9", 2048, 2, "lockstep", [{"index": 0, "model": "PCIe-16AI64SSC",
                                                           "channels": 4, "bits": 16, "rate": 2048}], [])
