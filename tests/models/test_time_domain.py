@@ -11,6 +11,9 @@ holds 30 bins in the third of a decade around 0.2 Hz: 9 % scatter).
 ``scripts/long_run.py`` is the version down to 10 mHz.
 """
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 from scipy import signal
 import pytest
@@ -31,19 +34,25 @@ PER_DECADE = 3
 FMIN, FMAX = 0.1, 30.0
 
 
+def _closed_loop_run(mode: str, seconds: float):
+    """One mode's closed loop: the recording, loops, watchdogs, rate, block and SPI banks' SWSTAT."""
+    with ClosedLoop(mode, seed=11) as cl:
+        cl.close_loops()
+        cl.run(SETTLE_S, record=False)
+        rec = cl.run(seconds)
+        spi = {f"{r.model.prefix}{name}": (int(r.get(f"{r.model.prefix}{name}_SWSTAT")),
+                                           len(r.program.fotonfile.modules[name].sections))
+               for r in cl.runners.values() for name in r.program.filters if "_SPI_" in name}
+        return rec, cl.loops_closed(), cl.watchdogs(), cl.rate, cl.block, spi
+
+
 @pytest.fixture(scope="module")
 def runs():
-    out = {}
-    for mode, seconds in RECORD_S.items():
-        with ClosedLoop(mode, seed=11) as cl:
-            cl.close_loops()
-            cl.run(SETTLE_S, record=False)
-            rec = cl.run(seconds)
-            spi = {f"{r.model.prefix}{name}": (int(r.get(f"{r.model.prefix}{name}_SWSTAT")),
-                                                         len(r.program.fotonfile.modules[name].sections))
-                   for r in cl.runners.values() for name in r.program.filters if "_SPI_" in name}
-            out[mode] = (rec, cl.loops_closed(), cl.watchdogs(), cl.rate, cl.block, spi)
-    return out
+    # the two modes are independent and deterministic: one process each, on CI's two cores
+    # (spawned: this process may hold Zenoh's threads, which a fork would copy mid-flight)
+    with ProcessPoolExecutor(len(RECORD_S), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {mode: pool.submit(_closed_loop_run, mode, s) for mode, s in RECORD_S.items()}
+        return {mode: f.result() for mode, f in futures.items()}
 
 
 @pytest.mark.slow
