@@ -36,7 +36,9 @@ same three processes with bare Zenoh and no work (``bench/zenoh_chain.py``,
 for ``--floor-seconds``): how many answers even they have in time, their
 answer time and their CPU (under ordinary scheduling: the floor is what the
 link and the machine give by themselves). For the link alone,
-``bench/transport.py``.
+``bench/transport.py``. With ``--rt-priority N`` the bench's own threads run
+under ``SCHED_FIFO`` at N + 1 while the daemons run, so that its once-a-second
+readings are answered however loaded the machine is.
 
 Usage: ``python bench/realtime.py [--seconds 60] [--settings 2048x2,16384x16]
 [--floor-seconds 10] [--open-loop] [--no-record] [--rt-priority 50] [--keep DIR] [--json]``.
@@ -64,6 +66,7 @@ sys.path.insert(0, str(REPO))
 import zenoh_chain  # noqa: E402  (bench/, beside this file)
 from models import write_models as wm  # noqa: E402
 from models.closed_loop import MODES  # noqa: E402
+from rts import sched  # noqa: E402
 from rts.demo import close_loops, wait_daemons, wait_model_time  # noqa: E402
 from rts.model import load  # noqa: E402
 
@@ -225,6 +228,10 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
                                  "--connect", eps[0], "--listen", eps[k], "--settings", str(snap),
                                  "--clock", "adc", *(["--record", str(work)] if record else []),
                                  *rt])
+        if rt_priority:
+            # one above the daemons, as an operator's tool must be answered even by overloaded
+            # daemons (it asks once a second); ordinary, it got no answer in a minute
+            sched.realtime(rt_priority + 1)
         ch = wait_daemons(eps, [m.name for m in models.values()], procs, STARTUP_TIMEOUT)
         try:
             clients = {name: c for (_, name), c in ch.clients.items()}
@@ -284,6 +291,7 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
             procs.stop(m.name)
         summary_line = procs.stop("world").strip().splitlines()
     finally:
+        sched.ordinary()     # the next setting's busy loops, floor and processes start ordinary
         procs.close()
     world_summary = json.loads(summary_line[-1]) if summary_line else {}
     z = np.load(timing)
@@ -374,11 +382,7 @@ def main() -> int:
                                 not args.no_record, args.rt_priority)
                 r["floor"] = floor
             except (RuntimeError, TimeoutError, OSError, zenoh.ZError) as exc:   # the next setting still runs
-                why = str(exc)
-                if args.rt_priority and "no reply" in why:
-                    why += (" (real-time daemons that cannot keep up leave this ordinary process "
-                            "5 % of the machine: try --rt-priority 0)")
-                r = {"rate": rate, "block": block, "error": why}
+                r = {"rate": rate, "block": block, "error": str(exc)}
             results.append(r)
             if not args.json:
                 if "error" in r:

@@ -96,6 +96,19 @@ def realtime(priority: int) -> list[int]:
     return done
 
 
+def ordinary() -> None:
+    """Put every thread of this process back under ordinary scheduling (``SCHED_OTHER``).
+
+    Threads and processes started afterwards are ordinary too; this needs
+    no right.
+    """
+    for tid in thread_ids():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except ProcessLookupError:    # the thread ended meanwhile
+            continue
+
+
 def policy(tid: int = 0) -> tuple[str, int]:
     """A thread's policy and priority, e.g. ``("fifo", 40)`` (``tid`` 0: the caller)."""
     names = {os.SCHED_OTHER: "other", os.SCHED_FIFO: "fifo", os.SCHED_RR: "rr",

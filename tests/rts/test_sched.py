@@ -34,9 +34,12 @@ except PermissionError as exc:
     outcome = str(exc)
 after = threading.Thread(target=gate.wait); after.start()
 policies = {tid: sched.policy(tid) for tid in sched.thread_ids()}
+after_policy = sched.policy(after.native_id)
+sched.ordinary()
+back = [sched.policy(tid) for tid in sched.thread_ids()]
 gate.set()
 print(json.dumps({"outcome": outcome, "policies": list(policies.values()),
-                  "after": sched.policy(after.native_id)}))
+                  "after": after_policy, "back": back}))
 """
 
 
@@ -73,6 +76,7 @@ def test_every_thread_and_those_started_after_run_fifo():
     assert got["outcome"] == "done"
     assert len(got["policies"]) >= 2 and all(p == ["fifo", 10] for p in got["policies"])
     assert got["after"] == ["fifo", 10]      # inherited from the thread that started it
+    assert len(got["back"]) >= 3 and all(p == ["other", 0] for p in got["back"])   # sched.ordinary
 
 
 def test_without_the_right_refused_naming_what_grants_it_and_no_thread_changed():
