@@ -18,6 +18,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from filters.jit import compile_for
+
 #: RCG down/up-sampling filters: ratio -> [gain, (a11, a12, c1, c2) x 2].
 RCG_COEFFS = {
     2: (0.053628649721183, 0.2568759660371100, -0.3225906481359000, 1.2568801238621801,
@@ -155,6 +157,11 @@ class Decimator:
                                self._over)
         return self._over
 
+    def warm_up(self, counts: np.ndarray, out: np.ndarray) -> None:
+        """Compile :meth:`process` for arguments like these, without processing them."""
+        compile_for(_decimate, counts, self.ratio, self.coef, self.hist, self.limit, out,
+                    self._over)
+
 
 class Upsampler:
     """DAC side of the IOP for one card: model-rate floats to card-rate counts.
@@ -183,3 +190,8 @@ class Upsampler:
         self.total = _upsample(values, self.ratio, self.coef, self.hist, self.limit, out,
                                self._over)
         return self._over
+
+    def warm_up(self, values: np.ndarray, out: np.ndarray) -> None:
+        """Compile :meth:`process` for arguments like these, without processing them."""
+        compile_for(_upsample, values, self.ratio, self.coef, self.hist, self.limit, out,
+                    self._over)

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.base import AdcBlock, AdcTimeout, BadBlock, DacBlock
+from filters.jit import compile_for
 from filters.kernel import ModuleBank
 from rts import diagnostics as D
 from rts import kernel as K
@@ -176,7 +177,12 @@ class Runner:
 
     # ------------------------------------------------------------------ lifecycle
     def start(self):
-        """Configure and activate the driver (checks the cards against the model)."""
+        """Configure and activate the driver (checks the cards against the model).
+
+        The block's compiled code is compiled (or loaded from numba's cache)
+        here, before the first block, as a front end's code is built before
+        its cycle starts.
+        """
         adc_specs, dac_specs = self.driver.configure()
         self._check_cards("adc", self.model.adc, adc_specs)
         self._check_cards("dac", self.model.dac, dac_specs)
@@ -184,10 +190,29 @@ class Runner:
         self._decim = [Decimator(self.model.oversample, c.channels, c.bits, fraction[c.card])
                        for c in self.model.adc]
         self._plan_cards()
+        self._warm_up(adc_specs)
         self.driver.activate()
         self.diag.dac_found()
         self._configured = True
         self.diag.fe_status = D.FE_ACTIVE
+
+    def _warm_up(self, adc_specs):
+        """Compile the block's compiled calls for the arguments they will get; run nothing.
+
+        Otherwise the first block compiles them: on a cold numba cache for
+        tens of seconds, on a daemon's Zenoh thread and under SCHED_FIFO,
+        while its peers time out. The ADC counts are typed as the Zenoh and
+        in-process drivers deliver them (int32, C order, the card's width);
+        a driver that delivers another type compiles at its first block.
+        """
+        width = {s.index: s.channels for s in adc_specs}
+        rows = self.n * self.model.oversample
+        for card, nch, col, dec in self._adc_plan:
+            counts = np.zeros((rows, width[card]), np.int32)
+            dec.warm_up(counts[:, :nch], self._adc[:, col:col + nch])
+        for _, values, _, up, out in self._dac_plan:
+            up.warm_up(values, out)
+        compile_for(K.run_packed, self.kernel_args.table, 0, 0, self.n)
 
     def close(self):
         """Deactivate and close the driver; flush nothing is left pending."""

@@ -45,6 +45,7 @@ from scipy import signal
 
 from drivers.base import CardSpec
 from sim_hw import asd
+from filters.jit import compile_for
 from filters.packing import PackedArrays
 from sim_hw.cards import AdcCard, DacCard, int32_counts
 from sim_hw.geometry import DOFS, platform_geometry
@@ -688,8 +689,7 @@ class World:
         n = int(n)
         if n <= 0:
             raise ValueError(f"step: expected n > 0 samples, got {n}")
-        buf = np.empty((n, self._dac_slots[-1][3]), np.int32)
-        present = np.zeros(len(self._dac_slots), np.uint8)
+        buf, present, counts, y = self._step_buffers(n)
         for i, (pl, pos, a, b) in enumerate(self._dac_slots):  # a malformed block is refused before anything moves
             blocks = (dac or {}).get(pl)
             block = blocks[pos] if blocks is not None and pos < len(blocks) else None
@@ -700,8 +700,6 @@ class World:
                                  f"({n}, {b - a}), got {np.shape(block)}")
             buf[:, a:b] = int32_counts(block)
             present[i] = 1
-        counts = np.empty(n * self._adc_col0[-1], np.int32)
-        y = np.empty((n, self._n_out))
         world_step(self._packed.table, self.cycle, buf, present, counts, y)
         adc = {}
         for i, pl in enumerate(self.platforms):
@@ -710,6 +708,21 @@ class World:
         self._truth_y, self._truth = y, None
         self.cycle += n
         return adc
+
+    def _step_buffers(self, n):
+        """The arrays one step of ``n`` samples fills: DAC counts, their presence, ADC counts, outputs."""
+        return (np.empty((n, self._dac_slots[-1][3]), np.int32),
+                np.zeros(len(self._dac_slots), np.uint8),
+                np.empty(n * self._adc_col0[-1], np.int32),
+                np.empty((n, self._n_out)))
+
+    def warm_up(self, n):
+        """Compile :meth:`step` for blocks of ``n`` samples (or load it from numba's cache); step nothing.
+
+        A real-time card host calls it before its clock starts, so that its
+        first block does not wait for the compiler (tens of seconds on a cold cache).
+        """
+        compile_for(world_step, self._packed.table, self.cycle, *self._step_buffers(int(n)))
 
     @property
     def truth(self):

@@ -74,6 +74,7 @@ def main(args) -> int:
             print(f"rts sim: {exc}", file=sys.stderr)
             return 2
         with server:
+            world.warm_up(args.block)    # before the clock starts, and before SCHED_FIFO
             if args.rt_priority is not None:
                 try:
                     sched.realtime(args.rt_priority)
