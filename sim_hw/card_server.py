@@ -177,12 +177,15 @@ class CardServer:
         spinning. The pacing thread's timer slack is set to 1 µs (Linux), so
         that an idle machine wakes it within a few µs of the time asked for
         rather than the default 50 µs late; the spin covers the rest, and
-        costs the machine that fraction of a core.
+        costs the machine that fraction of a core. It also comes off the
+        time the runners have to answer (the world steps before it spins):
+        at 1024 blocks a second, 0.1 ms left 1-3 % more of the answers late
+        than 30 µs (at 2048 and 16384 Hz), and took 5 % of a core more.
     """
 
     def __init__(self, world, session: zenoh.Session, ifo: str, *, block: int,
                  clock: str = "lockstep", platforms: list[str] | None = None,
-                 start_cycle: int | None = None, resend: float = 0.05, spin: float = 1e-4):
+                 start_cycle: int | None = None, resend: float = 0.05, spin: float = 3e-5):
         if clock not in ("realtime", "lockstep"):
             raise ValueError(f"clock {clock!r}: expected 'realtime' or 'lockstep'")
         if block < 1:
