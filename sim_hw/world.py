@@ -53,7 +53,7 @@ from sim_hw.lti import Assembly, combine, discretize, split_outputs, split_syste
 from sim_hw.noise import NoiseBank, stream_key
 from sim_hw.params import DEFAULT_WORLD, WorldParams, load_world
 from sim_hw.world_kernel import (DERIVATIVE_STENCIL, LOOKAHEAD, T_CORE, T_EXTRA, T_INPUTS, WORLD_ARRAYS,
-                                 ground_displacement, world_step)
+                                 ground_displacement, world_inputs, world_respond, world_step)
 
 
 def _lowpass_sections(order, corner):
@@ -334,6 +334,7 @@ class World:
         #: number of samples stepped so far (card cycles since the start)
         self.cycle = 0
         self._truth_y = None
+        self._ahead = None      # (cycle, n, inputs) of a prepared step
         self._build()
 
     @classmethod
@@ -700,7 +701,15 @@ class World:
                                  f"({n}, {b - a}), got {np.shape(block)}")
             buf[:, a:b] = int32_counts(block)
             present[i] = 1
-        world_step(self._packed.table, self.cycle, buf, present, counts, y)
+        if self._ahead is None:
+            world_step(self._packed.table, self.cycle, buf, present, counts, y)
+        else:
+            cycle, m, u = self._ahead
+            if (cycle, m) != (self.cycle, n):
+                raise ValueError(f"step of {n} samples at cycle {self.cycle}: prepared for {m} samples "
+                                 f"at cycle {cycle}")
+            world_respond(self._packed.table, self.cycle, buf, present, u, counts, y)
+            self._ahead = None
         adc = {}
         for i, pl in enumerate(self.platforms):
             a, b = self._adc_col0[i], self._adc_col0[i + 1]
@@ -708,6 +717,23 @@ class World:
         self._truth_y, self._truth = y, None
         self.cycle += n
         return adc
+
+    def prepare(self, n):
+        """Make now the part of the next step that no DAC block moves (the noise bank, the ground, the white streams).
+
+        The next :meth:`step`, which must be of ``n`` samples, then does only
+        the rest, with the same result. A real-time card host calls it while
+        it waits for the DAC blocks, so that less is left to do after them.
+
+        Raises
+        ------
+        ValueError
+            A step is prepared already.
+        """
+        if self._ahead is not None:
+            raise ValueError(f"prepare at cycle {self.cycle}: a step of {self._ahead[1]} samples is "
+                             "prepared already")
+        self._ahead = (self.cycle, int(n), world_inputs(self._packed.table, self.cycle, int(n)))
 
     def _step_buffers(self, n):
         """The arrays one step of ``n`` samples fills: DAC counts, their presence, ADC counts, outputs."""
@@ -717,12 +743,16 @@ class World:
                 np.empty((n, self._n_out)))
 
     def warm_up(self, n):
-        """Compile :meth:`step` for blocks of ``n`` samples (or load it from numba's cache); step nothing.
+        """Compile :meth:`step` and :meth:`prepare` for blocks of ``n`` samples (or load them from numba's cache); step nothing.
 
         A real-time card host calls it before its clock starts, so that its
         first block does not wait for the compiler (tens of seconds on a cold cache).
         """
-        compile_for(world_step, self._packed.table, self.cycle, *self._step_buffers(int(n)))
+        buf, present, counts, y = self._step_buffers(int(n))
+        compile_for(world_step, self._packed.table, self.cycle, buf, present, counts, y)
+        compile_for(world_inputs, self._packed.table, self.cycle, int(n))
+        u = np.zeros((int(n) + 1, self.n_inputs))
+        compile_for(world_respond, self._packed.table, self.cycle, buf, present, u, counts, y)
 
     @property
     def truth(self):

@@ -133,6 +133,8 @@ def _advance_bank(t, n):
 def world_step(t, start, dac, present, counts, y):
     """Advance the world whose table is ``t`` by ``n = dac.shape[0]`` samples.
 
+    :func:`world_inputs`, then :func:`world_respond`.
+
     Parameters
     ----------
     t : int64 array
@@ -152,35 +154,57 @@ def world_step(t, start, dac, present, counts, y):
     y : float64 array (n, outputs)
         Out: the output rows (ADC channels' volts, then the truth).
     """
-    n = dac.shape[0]
-    x = P.f64_1d(t, X)
+    world_respond(t, start, dac, present, world_inputs(t, start, dac.shape[0]), counts, y)
+
+
+@njit(cache=True)
+def world_inputs(t, start, n):
+    """The inputs of the next ``n`` samples that no DAC block moves; advances the noise bank.
+
+    Ground velocity, held and interpolated noises and white streams, as the
+    rows ``0 .. n`` of the input matrix (the DAC columns zero). A step's
+    first half: a card host may make it while it waits for the DAC blocks.
+    """
     sc = P.f64_1d(t, SCALARS)
     rate = sc[SC_RATE]
-    n_inputs = t[T_INPUTS]
-    volts = _dac_volts(t, n, dac, present)
     bank = _advance_bank(t, n)
     d = ground_displacement(bank, P.f64_2d(t, MG), P.i64_1d(t, MG + 1), P.i64_1d(t, MG + 2), P.f64_1d(t, MG + 3),
                             P.f64_1d(t, MG + 4), rate)  # samples start .. start + n
     g = GDOT
     gdot_cols, node_src, node_cols = P.i64_1d(t, g), P.i64_1d(t, g + 1), P.i64_1d(t, g + 2)
-    dac_cols, dac_chan = P.i64_1d(t, g + 3), P.i64_1d(t, g + 4)
     in_keys, in_sigma, in_cols = P.u64_1d(t, g + 5), P.f64_1d(t, g + 6), P.i64_1d(t, g + 7)
-    foh_cols = P.i64_1d(t, g + 8)
-    u = np.zeros((n + 1, n_inputs))
+    u = np.zeros((n + 1, t[T_INPUTS]))
     for k in range(n):
         for c in range(d.shape[1]):
             u[k, gdot_cols[c]] = (d[k + 1, c] - d[k, c]) * rate
     for k in range(n + 1):
         for i in range(node_src.shape[0]):
             u[k, node_cols[i]] = bank[k + LOOKAHEAD, node_src[i]]
-    for k in range(n):
-        for i in range(dac_cols.shape[0]):
-            u[k, dac_cols[i]] = volts[k, dac_chan[i]]
     w = np.empty((n + 1, in_keys.shape[0]))
     white_into(w, in_keys, start)
     for k in range(n + 1):
         for i in range(in_keys.shape[0]):
             u[k, in_cols[i]] = w[k, i] * in_sigma[i]
+    return u
+
+
+@njit(cache=True)
+def world_respond(t, start, dac, present, u, counts, y):
+    """A step's second half: the DAC blocks into ``u`` (from :func:`world_inputs`), the state step, the ADC counts.
+
+    Parameters are those of :func:`world_step`, and ``u`` the inputs of
+    these samples.
+    """
+    n = dac.shape[0]
+    x = P.f64_1d(t, X)
+    sc = P.f64_1d(t, SCALARS)
+    n_inputs = t[T_INPUTS]
+    volts = _dac_volts(t, n, dac, present)
+    dac_cols, dac_chan = P.i64_1d(t, GDOT + 3), P.i64_1d(t, GDOT + 4)
+    foh_cols = P.i64_1d(t, GDOT + 8)
+    for k in range(n):
+        for i in range(dac_cols.shape[0]):
+            u[k, dac_cols[i]] = volts[k, dac_chan[i]]
     n_foh = foh_cols.shape[0]
     uf = np.empty((n, n_inputs + n_foh))
     for k in range(n):

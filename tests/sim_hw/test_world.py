@@ -72,6 +72,40 @@ def test_same_seed_same_counts_whatever_the_block_size(params):
     assert not np.array_equal(other["P1"][0], runs[0][0][:, :32])
 
 
+def test_a_step_prepared_ahead_gives_what_the_step_alone_gives(params):
+    rng = np.random.default_rng(4)
+    runs = []
+    for ahead in (False, True):
+        w = World(params, rate=2048, seed=3)
+        counts = []
+        for k in range(120):
+            n = 2 if k < 80 else 16
+            dac = {pl: [None if k % 7 == 3 else    # a missing block: the card holds its output
+                        rng.integers(-30000, 30000, (n, 16)).astype(np.int32)]
+                   for pl in w.platforms}
+            if ahead:
+                w.prepare(n)
+            out = w.step(dac, n)
+            counts.append(np.concatenate([out[pl][0] for pl in w.platforms], axis=1))
+            counts.append(w.truth["DIFF_X"].view(np.int64)[:, None])
+        runs.append(counts)
+        rng = np.random.default_rng(4)
+    assert all(np.array_equal(a, b) for a, b in zip(*runs))
+    assert np.any(runs[0][-2] != 0)
+
+
+def test_a_prepared_step_must_be_the_one_prepared(params):
+    w = World(params, rate=2048, seed=3)
+    w.prepare(4)
+    with pytest.raises(ValueError, match="a step of 4 samples is prepared already"):
+        w.prepare(4)
+    with pytest.raises(ValueError, match="step of 2 samples at cycle 0: prepared for 4 samples at cycle 0"):
+        w.step(zeros(w, 2), 2)
+    w.step(zeros(w, 4), 4)
+    assert w.cycle == 4
+    w.prepare(2)     # one at a time again
+
+
 def test_adc_floor_is_the_converters_rounding_one_sided(params):
     """69.6 nV/rtHz (5.5 pm/rtHz as T360 displacement at 1 Hz): sqrt(2) x the paper's two-sided 49 nV and 3.9 pm."""
     p = params.replace("adc", aa_resistor=0.0, whitening_noise=0.0, jitter=0.0)
