@@ -20,7 +20,10 @@ Two clocks:
     arrived by then is counted as missed and handed to the world as
     ``None``: its card holds its last output sample, as an empty DAC FIFO
     does, until the world's AI-chassis watchdog zeroes it. The server never
-    waits longer. Answer times are those of the answers' publication, from
+    waits longer. Under SCHED_FIFO, between the publication and that sleep,
+    the server makes the part of the next step that no DAC block moves, one
+    priority below the runners (:meth:`sim_hw.world.World.prepare`), so that
+    less is left after the answers. Answer times are those of the answers' publication, from
     the Zenoh timestamp their sender gives them (:func:`drivers.zsession.make_config`
     turns timestamping on).
 ``lockstep``
@@ -37,6 +40,7 @@ dropped, never applied.
 from __future__ import annotations
 
 import ctypes
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -450,6 +454,7 @@ class CardServer:
         for name in cards.values():
             self.stats.answer_s.setdefault(name, [])
             self.stats.applied.setdefault(name, [])
+        ahead = _ahead_priority(self.world)
         t0 = time.perf_counter()
         k = 0
         while not stop.is_set() and (blocks is None or k < blocks):
@@ -480,6 +485,10 @@ class CardServer:
             k += 1
             # The runner has until the next block must be stepped to answer.
             answer_by = t0 + (k + 1) * period - self.spin - step_s
+            if ahead and answer_by > time.perf_counter():
+                os.sched_setparam(0, os.sched_param(ahead - 1))
+                self.world.prepare(self.block)
+                os.sched_setparam(0, os.sched_param(ahead))
             rest = answer_by - time.perf_counter()
             if rest > 0:
                 time.sleep(rest)
@@ -491,6 +500,24 @@ class CardServer:
                 self.stats.applied[name].append(key in got)
             dac = self._dac_for_next_step(got, needed - got.keys())
             self.cycle += self.block
+
+
+def _ahead_priority(world) -> int:
+    """Realtime: the SCHED_FIFO priority under which this thread may make the world's next step ahead; 0: not.
+
+    A world with ``prepare(n)`` (:meth:`sim_hw.world.World.prepare`) makes
+    the half of its next step that no DAC block moves while the runners
+    compute their answers: then less is left between the last answer and
+    the next deadline (``bench/realtime.py`` at 16384 Hz x 16, alternating
+    runs: 1-33 % of the answers late, median 14 %, against 3-41 %, median
+    36 %). Only one priority below the runners, so that they preempt it: at
+    their priority it takes a CPU exactly when they need it (28-31 % late),
+    and ordinary scheduling has no such order. Not at priority 1, the lowest.
+    """
+    if not hasattr(world, "prepare") or os.sched_getscheduler(0) != os.SCHED_FIFO:
+        return 0
+    priority = os.sched_getparam(0).sched_priority
+    return priority if priority > 1 else 0
 
 
 def _fine_timer_slack() -> None:
