@@ -23,9 +23,9 @@ Two clocks:
     waits longer. Under SCHED_FIFO, between the publication and that sleep,
     the server makes the part of the next step that no DAC block moves, one
     priority below the runners (:meth:`sim_hw.world.World.prepare`), so that
-    less is left after the answers. Answer times are those of the answers' publication, from
-    the Zenoh timestamp their sender gives them (:func:`drivers.zsession.make_config`
-    turns timestamping on).
+    less is left after the answers. Answer times are those of the answers'
+    publication, from the Zenoh timestamp their sender gives them
+    (:func:`drivers.zsession.make_config` turns timestamping on).
 ``lockstep``
     A virtual clock: ADC block k+1 is made only once every served DAC card
     has answered ADC block k. While it waits, the server re-sends block k

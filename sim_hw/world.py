@@ -44,9 +44,9 @@ import numpy as np
 from scipy import signal
 
 from drivers.base import CardSpec
-from sim_hw import asd
 from filters.jit import compile_for
 from filters.packing import PackedArrays
+from sim_hw import asd
 from sim_hw.cards import AdcCard, DacCard, int32_counts
 from sim_hw.geometry import DOFS, platform_geometry
 from sim_hw.lti import Assembly, combine, discretize, split_outputs, split_system
@@ -748,10 +748,11 @@ class World:
         A real-time card host calls it before its clock starts, so that its
         first block does not wait for the compiler (tens of seconds on a cold cache).
         """
-        buf, present, counts, y = self._step_buffers(int(n))
+        n = int(n)
+        buf, present, counts, y = self._step_buffers(n)
         compile_for(world_step, self._packed.table, self.cycle, buf, present, counts, y)
-        compile_for(world_inputs, self._packed.table, self.cycle, int(n))
-        u = np.zeros((int(n) + 1, self.n_inputs))
+        compile_for(world_inputs, self._packed.table, self.cycle, n)
+        u = np.zeros((n + 1, self.n_inputs))
         compile_for(world_respond, self._packed.table, self.cycle, buf, present, u, counts, y)
 
     @property

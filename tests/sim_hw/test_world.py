@@ -73,9 +73,9 @@ def test_same_seed_same_counts_whatever_the_block_size(params):
 
 
 def test_a_step_prepared_ahead_gives_what_the_step_alone_gives(params):
-    rng = np.random.default_rng(4)
     runs = []
     for ahead in (False, True):
+        rng = np.random.default_rng(4)      # the same DAC blocks both times
         w = World(params, rate=2048, seed=3)
         counts = []
         for k in range(120):
@@ -89,7 +89,6 @@ def test_a_step_prepared_ahead_gives_what_the_step_alone_gives(params):
             counts.append(np.concatenate([out[pl][0] for pl in w.platforms], axis=1))
             counts.append(w.truth["DIFF_X"].view(np.int64)[:, None])
         runs.append(counts)
-        rng = np.random.default_rng(4)
     assert all(np.array_equal(a, b) for a, b in zip(*runs))
     assert np.any(runs[0][-2] != 0)
 
