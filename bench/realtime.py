@@ -3,7 +3,7 @@
 For each setting (2048 Hz with 2-sample blocks, the paper's DAC rate, and
 16384 Hz with 16-sample blocks) this starts, as an operator would::
 
-    rts sim models/gemini_world.yaml --clock realtime --rate R --block B --listen EP0 --rt-priority 50
+    rts sim models/gemini_world.yaml --clock realtime --rate R --block B --listen EP0 --rt-priority 51
     rts run gemini_p1_et.yaml --card-host P1 --connect EP0 --listen EP1 --record DIR --rt-priority 50
     rts run gemini_p2_et.yaml --card-host P2 --connect EP0 --listen EP2 --record DIR --rt-priority 50
 
@@ -36,9 +36,11 @@ same three processes with bare Zenoh and no work (``bench/zenoh_chain.py``,
 for ``--floor-seconds``): how many answers even they have in time, their
 answer time and their CPU (under ordinary scheduling: the floor is what the
 link and the machine give by themselves). For the link alone,
-``bench/transport.py``. With ``--rt-priority N`` the bench's own threads run
-under ``SCHED_FIFO`` at N + 1 while the daemons run, so that its once-a-second
-readings are answered however loaded the machine is.
+``bench/transport.py``. With ``--rt-priority N`` the platform daemons run at
+N and the card host at N + 1, as the cards it stands for never wait for the
+models (``docs/deployment.md``); the bench's own threads run at N + 2 while
+the daemons run, so that its once-a-second readings are answered however
+loaded the machine is.
 
 Usage: ``python bench/realtime.py [--seconds 60] [--settings 2048x2,16384x16]
 [--floor-seconds 10] [--open-loop] [--no-record] [--rt-priority 50] [--keep DIR] [--json]``.
@@ -218,9 +220,11 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
     timing = work / "timing.npz"
     procs = Processes(work)
     rt = ["--rt-priority", str(rt_priority)] if rt_priority else []
+    rt_cards = ["--rt-priority", str(rt_priority + 1)] if rt_priority else []
     try:
         procs.start("world", ["sim", str(WORLD), "--clock", "realtime", "--rate", str(rate),
-                              "--block", str(block), "--listen", eps[0], "--timing", str(timing), *rt])
+                              "--block", str(block), "--listen", eps[0], "--timing", str(timing),
+                              *rt_cards])
         for k, (pl, m) in enumerate(models.items(), start=1):
             snap = work / f"{m.name}.snap"
             shutil.copy2(wm.SNAP_DIR / f"{m.name}_safe.snap", snap)
@@ -229,9 +233,9 @@ def run_setting(rate: int, block: int, seconds: float, work: Path, close: bool,
                                  "--clock", "adc", *(["--record", str(work)] if record else []),
                                  *rt])
         if rt_priority:
-            # one above the daemons, as an operator's tool must be answered even by overloaded
-            # daemons (it asks once a second); ordinary, it got no answer in a minute
-            sched.realtime(rt_priority + 1)
+            # above the daemons and the cards, as an operator's tool must be answered even by
+            # overloaded daemons (it asks once a second); ordinary, it got no answer in a minute
+            sched.realtime(rt_priority + 2)
         ch = wait_daemons(eps, [m.name for m in models.values()], procs, STARTUP_TIMEOUT)
         try:
             clients = {name: c for (_, name), c in ch.clients.items()}
@@ -364,10 +368,14 @@ def main() -> int:
     ap.add_argument("--no-record", action="store_true", help="do not record the DAQ lists")
     ap.add_argument("--keep", metavar="DIR", help="keep logs, timing records and recordings here")
     ap.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
-                    help="the three processes' --rt-priority: every thread under SCHED_FIFO at N, "
-                         "as a front end's cycle runs (0: ordinary scheduling)")
+                    help="the platform daemons' --rt-priority (the card host's N + 1): every "
+                         "thread under SCHED_FIFO, as a front end's cycle runs (0: ordinary "
+                         "scheduling)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
+    if args.rt_priority and not 1 <= args.rt_priority <= sched.MAX_PRIORITY - 2:
+        ap.error(f"--rt-priority {args.rt_priority}: expected 0 or 1 to {sched.MAX_PRIORITY - 2} "
+                 "(the card host runs at N + 1 and the bench at N + 2)")
     settings = [tuple(int(v) for v in s.split("x")) for s in args.settings.split(",")]
     results = []
     base = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="rts-realtime-"))

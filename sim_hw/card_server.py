@@ -21,9 +21,12 @@ Two clocks:
     ``None``: its card holds its last output sample, as an empty DAC FIFO
     does, until the world's AI-chassis watchdog zeroes it. The server never
     waits longer. Under SCHED_FIFO, between the publication and that sleep,
-    the server makes the part of the next step that no DAC block moves, one
-    priority below the runners (:meth:`sim_hw.world.World.prepare`), so that
-    less is left after the answers. Answer times are those of the answers'
+    the server makes the part of the next step that no DAC block moves, at
+    the lowest real-time priority, below the runners'
+    (:meth:`sim_hw.world.World.prepare`), so that less is left after the
+    answers. The server itself belongs above the runners, as the cards it
+    stands for never wait for the models (``rts sim --rt-priority``, one
+    above ``rts run``'s). Answer times are those of the answers'
     publication, from the Zenoh timestamp their sender gives them
     (:func:`drivers.zsession.make_config` turns timestamping on).
 ``lockstep``
@@ -56,6 +59,9 @@ from drivers.zenoh_entities import realtime_publisher, request, undeclare_all
 STEP_HISTORY = 256
 #: Realtime: DAC blocks a served platform's ring buffer holds (the oldest go first).
 DAC_RING = 64
+#: Realtime under SCHED_FIFO: the priority of the world's next step made ahead, the lowest,
+#: below any runner's and above everything ordinary (:func:`_ahead_priority`).
+AHEAD_PRIORITY = 1
 #: Seconds between the Unix and GPS epochs, and the GPS-UTC offset since 2017.
 _GPS_EPOCH_UNIX = 315_964_800
 _LEAP_SECONDS = 18
@@ -486,7 +492,7 @@ class CardServer:
             # The runner has until the next block must be stepped to answer.
             answer_by = t0 + (k + 1) * period - self.spin - step_s
             if ahead and answer_by > time.perf_counter():
-                os.sched_setparam(0, os.sched_param(ahead - 1))
+                os.sched_setparam(0, os.sched_param(AHEAD_PRIORITY))
                 self.world.prepare(self.block)
                 os.sched_setparam(0, os.sched_param(ahead))
             rest = answer_by - time.perf_counter()
@@ -503,21 +509,24 @@ class CardServer:
 
 
 def _ahead_priority(world) -> int:
-    """Realtime: the SCHED_FIFO priority under which this thread may make the world's next step ahead; 0: not.
+    """Realtime: this thread's SCHED_FIFO priority, to return to after making the world's next step ahead; 0: not.
 
     A world with ``prepare(n)`` (:meth:`sim_hw.world.World.prepare`) makes
     the half of its next step that no DAC block moves while the runners
     compute their answers: then less is left between the last answer and
     the next deadline (``bench/realtime.py`` at 16384 Hz x 16, alternating
     runs: 1-33 % of the answers late, median 14 %, against 3-41 %, median
-    36 %). Only one priority below the runners, so that they preempt it: at
-    their priority it takes a CPU exactly when they need it (28-31 % late),
-    and ordinary scheduling has no such order. Not at priority 1, the lowest.
+    36 %). It is made at :data:`AHEAD_PRIORITY`, below the runners, so that
+    they preempt it: at their priority it takes a CPU exactly when they need
+    it (28-31 % late). The card host itself runs above them, as the cards it
+    stands for do not wait for the models (``docs/deployment.md``), so "one
+    below its own" would be theirs. Ordinary scheduling has no such order:
+    nothing is made ahead there, nor at priority :data:`AHEAD_PRIORITY` itself.
     """
     if not hasattr(world, "prepare") or os.sched_getscheduler(0) != os.SCHED_FIFO:
         return 0
     priority = os.sched_getparam(0).sched_priority
-    return priority if priority > 1 else 0
+    return priority if priority > AHEAD_PRIORITY else 0
 
 
 def _fine_timer_slack() -> None:

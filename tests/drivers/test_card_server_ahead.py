@@ -1,5 +1,5 @@
-"""Realtime under SCHED_FIFO: the card host makes the world's next step ahead one priority
-below the runners, and only then.
+"""Realtime under SCHED_FIFO: the card host makes the world's next step ahead at the lowest
+real-time priority, below any runner's, and only then.
 
 Each case runs in a child process (the test process is never made
 real-time), with this process's right to real-time scheduling; skipped
@@ -7,12 +7,15 @@ where there is none.
 """
 
 import json
+import os
 import subprocess
 import sys
 
 from tests.drivers.zenoh_helpers import free_port
 from tests.rts.daemon_proc import REPO, env
 from tests.rts.test_sched import needs_rights
+
+LOWEST = os.sched_get_priority_min(os.SCHED_FIFO)
 
 CHILD = """
 import json, os, sys
@@ -50,12 +53,18 @@ def child(priority: int) -> dict:
 
 
 @needs_rights
-def test_under_fifo_the_next_step_is_made_ahead_one_priority_below_and_the_priority_restored():
+def test_under_fifo_the_next_step_is_made_ahead_at_the_lowest_priority_and_the_priority_restored():
     got = child(20)
     assert got["blocks"] == 200 and got["missed"] == 200     # nobody answers: every card held
     assert got["cycle"] == 200 * 4                        # every prepared step was stepped
-    assert len(got["seen"]) > 100 and set(got["seen"]) == {19}
+    assert len(got["seen"]) > 100 and set(got["seen"]) == {LOWEST}
     assert got["after"] == 20
+
+
+@needs_rights
+def test_at_the_lowest_priority_itself_nothing_is_made_ahead():
+    got = child(LOWEST)
+    assert got["blocks"] == 200 and got["seen"] == [] and got["after"] == LOWEST
 
 
 def test_under_ordinary_scheduling_nothing_is_made_ahead():
