@@ -334,7 +334,7 @@ class World:
         #: number of samples stepped so far (card cycles since the start)
         self.cycle = 0
         self._truth_y = None
-        self._ahead = None      # (cycle, n, inputs) of a prepared step
+        self._ahead = None      # (cycle, n, (inputs, ADC noise)) of a prepared step
         self._build()
 
     @classmethod
@@ -704,11 +704,11 @@ class World:
         if self._ahead is None:
             world_step(self._packed.table, self.cycle, buf, present, counts, y)
         else:
-            cycle, m, u = self._ahead
+            cycle, m, (u, adc_noise) = self._ahead
             if (cycle, m) != (self.cycle, n):
                 raise ValueError(f"step of {n} samples at cycle {self.cycle}: prepared for {m} samples "
                                  f"at cycle {cycle}")
-            world_respond(self._packed.table, self.cycle, buf, present, u, counts, y)
+            world_respond(self._packed.table, self.cycle, buf, present, u, adc_noise, counts, y)
             self._ahead = None
         adc = {}
         for i, pl in enumerate(self.platforms):
@@ -719,7 +719,7 @@ class World:
         return adc
 
     def prepare(self, n):
-        """Make now the part of the next step that no DAC block moves (the noise bank, the ground, the white streams).
+        """Make now the part of the next step that no DAC block moves (the noise bank, the ground, the white streams, the ADC noise).
 
         The next :meth:`step`, which must be of ``n`` samples, then does only
         the rest, with the same result. A real-time card host calls it while
@@ -752,8 +752,8 @@ class World:
         buf, present, counts, y = self._step_buffers(n)
         compile_for(world_step, self._packed.table, self.cycle, buf, present, counts, y)
         compile_for(world_inputs, self._packed.table, self.cycle, n)
-        u = np.zeros((n + 1, self.n_inputs))
-        compile_for(world_respond, self._packed.table, self.cycle, buf, present, u, counts, y)
+        u, adc_noise = np.zeros((n + 1, self.n_inputs)), np.zeros((n, self._adc_col0[-1]))
+        compile_for(world_respond, self._packed.table, self.cycle, buf, present, u, adc_noise, counts, y)
 
     @property
     def truth(self):

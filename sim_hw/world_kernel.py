@@ -154,16 +154,19 @@ def world_step(t, start, dac, present, counts, y):
     y : float64 array (n, outputs)
         Out: the output rows (ADC channels' volts, then the truth).
     """
-    world_respond(t, start, dac, present, world_inputs(t, start, dac.shape[0]), counts, y)
+    u, adc_noise = world_inputs(t, start, dac.shape[0])
+    world_respond(t, start, dac, present, u, adc_noise, counts, y)
 
 
 @njit(cache=True)
 def world_inputs(t, start, n):
-    """The inputs of the next ``n`` samples that no DAC block moves; advances the noise bank.
+    """What no DAC block moves in the next ``n`` samples; advances the noise bank.
 
-    Ground velocity, held and interpolated noises and white streams, as the
-    rows ``0 .. n`` of the input matrix (the DAC columns zero). A step's
-    first half: a card host may make it while it waits for the DAC blocks.
+    Returns ``(u, adc_noise)``: ground velocity, held and interpolated
+    noises and white streams, as the rows ``0 .. n`` of the input matrix
+    (the DAC columns zero); and the ADC-input noise and jitter of every ADC
+    channel, volts (n, ADC channels). A step's first half: a card host may
+    make it while it waits for the DAC blocks.
     """
     sc = P.f64_1d(t, SCALARS)
     rate = sc[SC_RATE]
@@ -185,15 +188,16 @@ def world_inputs(t, start, n):
     for k in range(n + 1):
         for i in range(in_keys.shape[0]):
             u[k, in_cols[i]] = w[k, i] * in_sigma[i]
-    return u
+    return u, _adc_noise(t, start, n, sc[SC_ADC_SIGMA], sc[SC_JITTER])
 
 
 @njit(cache=True)
-def world_respond(t, start, dac, present, u, counts, y):
-    """A step's second half: the DAC blocks into ``u`` (from :func:`world_inputs`), the state step, the ADC counts.
+def world_respond(t, start, dac, present, u, adc_noise, counts, y):
+    """A step's second half: the DAC blocks into ``u``, the state step, the ADC counts.
 
-    Parameters are those of :func:`world_step`, and ``u`` the inputs of
-    these samples.
+    Parameters are those of :func:`world_step`, and ``u``, ``adc_noise``
+    what :func:`world_inputs` made for these samples (``adc_noise`` is
+    overwritten).
     """
     n = dac.shape[0]
     x = P.f64_1d(t, X)
@@ -219,17 +223,13 @@ def world_respond(t, start, dac, present, u, counts, y):
                P.f64_1d(t, s + 12), P.i64_1d(t, o), P.i64_1d(t, o + 1), P.f64_1d(t, o + 2), P.i64_1d(t, o + 3),
                P.i64_1d(t, o + 4), P.f64_1d(t, o + 5), P.i64_1d(t, o + 6), P.i64_1d(t, o + 7),
                P.f64_1d(t, o + 8))
-    _adc_counts(t, start, n, y, counts, sc[SC_ADC_SIGMA], sc[SC_JITTER])
+    _adc_counts(t, n, y, adc_noise, counts)
 
 
 @njit(cache=True)
-def _adc_counts(t, start, n, y, counts, adc_sigma, jit_gain):
-    """ADC-input noise and jitter added to the channels' volts, then saturated counts (overflows counted)."""
-    a = ADC_KEYS
-    adc_keys, jit_keys = P.u64_1d(t, a), P.u64_1d(t, a + 1)
-    out_rows, out_cols = P.i64_1d(t, a + 2), P.i64_1d(t, a + 3)
-    cpv, limit, low, high = P.f64_1d(t, a + 4), P.f64_1d(t, a + 5), P.f64_1d(t, a + 6), P.f64_1d(t, a + 7)
-    overflows = P.i64_1d(t, a + 8)
+def _adc_noise(t, start, n, adc_sigma, jit_gain):
+    """The ADC-input noise and the sampling jitter's error of every ADC channel over ``n`` samples, volts."""
+    adc_keys, jit_keys = P.u64_1d(t, ADC_KEYS), P.u64_1d(t, ADC_KEYS + 1)
     n_adc = adc_keys.shape[0]
     wa = np.empty((n, n_adc))
     white_into(wa, adc_keys, start)
@@ -239,6 +239,17 @@ def _adc_counts(t, start, n, y, counts, adc_sigma, jit_gain):
     for k in range(n):
         for c in range(n_adc):
             v[k, c] = wa[k, c] * adc_sigma + jit_gain * (wj[k + 1, c] - wj[k, c])
+    return v
+
+
+@njit(cache=True)
+def _adc_counts(t, n, y, v, counts):
+    """The channels' volts added to their noise ``v`` (in place), then saturated counts (overflows counted)."""
+    a = ADC_KEYS
+    out_rows, out_cols = P.i64_1d(t, a + 2), P.i64_1d(t, a + 3)
+    cpv, limit, low, high = P.f64_1d(t, a + 4), P.f64_1d(t, a + 5), P.f64_1d(t, a + 6), P.f64_1d(t, a + 7)
+    overflows = P.i64_1d(t, a + 8)
+    for k in range(n):
         for i in range(out_rows.shape[0]):
             v[k, out_cols[i]] += y[k, out_rows[i]]
     card_col0 = P.i64_1d(t, ADC_COL0)
