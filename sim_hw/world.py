@@ -708,7 +708,7 @@ class World:
             if (cycle, m) != (self.cycle, n):
                 raise ValueError(f"step of {n} samples at cycle {self.cycle}: prepared for {m} samples "
                                  f"at cycle {cycle}")
-            world_respond(self._packed.table, self.cycle, buf, present, u, adc_noise, counts, y)
+            world_respond(self._packed.table, buf, present, u, adc_noise, counts, y)
             self._ahead = None
         adc = {}
         for i, pl in enumerate(self.platforms):
@@ -753,7 +753,7 @@ class World:
         compile_for(world_step, self._packed.table, self.cycle, buf, present, counts, y)
         compile_for(world_inputs, self._packed.table, self.cycle, n)
         u, adc_noise = np.zeros((n + 1, self.n_inputs)), np.zeros((n, self._adc_col0[-1]))
-        compile_for(world_respond, self._packed.table, self.cycle, buf, present, u, adc_noise, counts, y)
+        compile_for(world_respond, self._packed.table, buf, present, u, adc_noise, counts, y)
 
     @property
     def truth(self):

@@ -155,7 +155,7 @@ def world_step(t, start, dac, present, counts, y):
         Out: the output rows (ADC channels' volts, then the truth).
     """
     u, adc_noise = world_inputs(t, start, dac.shape[0])
-    world_respond(t, start, dac, present, u, adc_noise, counts, y)
+    world_respond(t, dac, present, u, adc_noise, counts, y)
 
 
 @njit(cache=True)
@@ -192,16 +192,15 @@ def world_inputs(t, start, n):
 
 
 @njit(cache=True)
-def world_respond(t, start, dac, present, u, adc_noise, counts, y):
+def world_respond(t, dac, present, u, adc_noise, counts, y):
     """A step's second half: the DAC blocks into ``u``, the state step, the ADC counts.
 
-    Parameters are those of :func:`world_step`, and ``u``, ``adc_noise``
-    what :func:`world_inputs` made for these samples (``adc_noise`` is
-    overwritten).
+    Parameters are those of :func:`world_step` but ``start``, and ``u``,
+    ``adc_noise`` what :func:`world_inputs` made for these samples
+    (``adc_noise`` is overwritten).
     """
     n = dac.shape[0]
     x = P.f64_1d(t, X)
-    sc = P.f64_1d(t, SCALARS)
     n_inputs = t[T_INPUTS]
     volts = _dac_volts(t, n, dac, present)
     dac_cols, dac_chan = P.i64_1d(t, GDOT + 3), P.i64_1d(t, GDOT + 4)
