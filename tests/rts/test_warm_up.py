@@ -22,7 +22,9 @@ from sim_hw import world_kernel
 from sim_hw.world import World
 
 compiled = {"run_packed": kernel.run_packed, "decimate": iop._decimate,
-            "upsample": iop._upsample, "world_step": world_kernel.world_step}
+            "upsample": iop._upsample, "world_step": world_kernel.world_step,
+            "world_inputs": world_kernel.world_inputs,      # the step made ahead (World.prepare)
+            "world_respond": world_kernel.world_respond}
 
 def signatures():
     return {name: sorted(str(s) for s in f.signatures) for name, f in compiled.items()}
